@@ -1,0 +1,60 @@
+"""The ``gcs`` command line: the composition root of the project.
+
+Each command group lives in its own ``gcs/cmd_*.py`` module and is registered here.  Errors
+that mean bad input (``gcs.errors.BAD_INPUT_ERRORS``) print one line and exit 2; anything else
+unexpected exits 1.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+
+import typer
+
+from gcs import cmd_bench, cmd_plant
+from gcs import errors as gcs_errors
+
+app = typer.Typer(
+    name="gcs",
+    help="fnn-gcs: ground station, SITL quad-rotor and emulated link.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=False,
+)
+app.add_typer(cmd_plant.app, name="plant")
+app.add_typer(cmd_bench.app, name="bench")
+
+
+@app.command("demo")
+def demo() -> None:
+    """The seed's open-loop experiments on both models (the full demo arrives with the GCS)."""
+    from rich.console import Console
+
+    Console().print(cmd_plant.experiments_table())
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``gcs`` console script."""
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        app(args=argv, standalone_mode=False)
+    except gcs_errors.BAD_INPUT_ERRORS as exc:
+        print(f"gcs: error: {exc}", file=sys.stderr)
+        return 2
+    except typer.Exit as exc:
+        return exc.exit_code
+    except typer.Abort:
+        print("gcs: aborted", file=sys.stderr)
+        return 1
+    except Exception as exc:
+        # typer's (vendored click) usage errors carry their own message and exit code (2)
+        if hasattr(exc, "format_message") and isinstance(getattr(exc, "exit_code", None), int):
+            print(f"gcs: error: {exc.format_message()}".splitlines()[0], file=sys.stderr)
+            return exc.exit_code
+        raise
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,29 @@
+"""``gcs bench …``: benchmarks (speed targets live here, never in timed tests)."""
+
+from __future__ import annotations
+
+import json
+
+import typer
+from rich.console import Console
+
+app = typer.Typer(help="Benchmarks; figures are recorded in docs/BENCHMARKS.md.",
+                  no_args_is_help=True)
+
+
+def _emit(result: dict, as_json: bool) -> None:
+    if as_json:
+        print(json.dumps(result))
+    else:
+        Console().print_json(json.dumps(result))
+
+
+@app.command("plant")
+def plant(
+    repeats: int = typer.Option(5, "--repeats", min=1),
+    as_json: bool = typer.Option(False, "--json"),
+) -> None:
+    """Single-vehicle RK4 steps/s (both models) and batched vehicle-steps/s at N=1,100,10000."""
+    from gcs.bench_plant import bench_plant
+
+    _emit(bench_plant(repeats=repeats), as_json)
