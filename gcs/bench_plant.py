@@ -42,12 +42,12 @@ def bench_plant(repeats: int = 5, sizes=(1, 100, 10_000)) -> dict:
         plant, v = _hover_plant(name, params, None)
         n_steps = 20_000
         out["single_steps_per_s"][name] = _median_rate(
-            lambda plant=plant, v=v: plant.step(v, None, n_steps), n_steps, repeats
+            lambda plant=plant, v=v, n_steps=n_steps: plant.step(v, None, n_steps), n_steps, repeats
         )
         # the same, one Python call per step (what a 1 kHz firmware loop pays)
         calls = 5_000
 
-        def per_call(plant=plant, v=v):
+        def per_call(plant=plant, v=v, calls=calls):
             for _ in range(calls):
                 plant.step(v, None, 1)
 

@@ -27,7 +27,9 @@ def parse_volts(text: str) -> list[float]:
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError:
-        raise BadInputError(f"--volts: expected four numbers like 4.52,4.52,4.52,4.52, got {text!r}")
+        raise BadInputError(
+            f"--volts: expected four numbers like 4.52,4.52,4.52,4.52, got {text!r}"
+        ) from None
     if len(values) != 4:
         raise BadInputError(f"--volts: expected 4 values, got {len(values)}")
     return values
@@ -36,7 +38,9 @@ def parse_volts(text: str) -> list[float]:
 @app.command("open-loop")
 def open_loop(
     model: ModelName = typer.Option(ModelName.thesis, "--model", help="thesis or full"),
-    volts: str = typer.Option(..., "--volts", help="V1,V2,V3,V4 (1 front, 2 left, 3 rear, 4 right)"),
+    volts: str = typer.Option(
+        ..., "--volts", help="V1,V2,V3,V4 (1 front, 2 left, 3 rear, 4 right)"
+    ),
     duration: float = typer.Option(..., "--duration", help="seconds"),
     dt: float = typer.Option(1e-3, "--dt", help="integration step, seconds"),
     vehicle: Path = typer.Option(None, "--vehicle", help="vehicle YAML (default poyi2014)"),

@@ -178,7 +178,9 @@ def params_from_dict(data: dict, source: str = "<dict>") -> VehicleParams:
             try:
                 kwargs[key] = float(value)
             except (TypeError, ValueError):
-                raise PlantConfigError(f"{source}: {key} must be a number, got {value!r}", key)
+                raise PlantConfigError(
+                    f"{source}: {key} must be a number, got {value!r}", key
+                ) from None
             if not math.isfinite(kwargs[key]):
                 raise PlantConfigError(f"{source}: {key} must be finite", key)
     unknown = [k for k in extra if not k.startswith("x_")]
@@ -211,5 +213,6 @@ def load_vehicle(path: str | Path | None = None) -> VehicleParams:
     try:
         data = yaml.safe_load(p.read_text())
     except yaml.YAMLError as exc:
-        raise PlantConfigError(f"{p}: not valid YAML ({exc})".replace("\n", " "), "vehicle")
+        msg = f"{p}: not valid YAML ({exc})".replace("\n", " ")
+        raise PlantConfigError(msg, "vehicle") from None
     return params_from_dict(data, source=str(p))

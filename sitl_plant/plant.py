@@ -51,7 +51,7 @@ class Plant:
         thesis_drag = bool(getattr(self.model, "with_drag", False))
         self._packed = kernels.pack_params(self.params, thesis_drag=thesis_drag)
         self._is_full = self.model.name == "full"
-        self.x = np.ascontiguousarray(self.x, dtype=np.float64)
+        self.x = np.array(self.x, dtype=np.float64, order="C", copy=True)  # never alias
         if self.x.ndim == 2:
             self._packed_batch = np.ascontiguousarray(np.tile(self._packed, (self.x.shape[0], 1)))
 

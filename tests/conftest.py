@@ -1,0 +1,13 @@
+"""Shared fixtures."""
+
+from __future__ import annotations
+
+import pytest
+
+from sitl_plant.params import load_vehicle
+
+
+@pytest.fixture(scope="session")
+def params():
+    """The seed's vehicle (Table 4-1) as the project ships it."""
+    return load_vehicle()
