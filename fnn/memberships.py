@@ -66,6 +66,13 @@ class TermSet:
         bad = [k for k in self.kinds if k not in (GAUSS, SHOULDER_LEFT, SHOULDER_RIGHT)]
         if bad:
             raise MembershipError(f"{self.name}: unknown membership kind {bad[0]!r}")
+        c = np.asarray(self.centres, dtype=float)
+        s = np.asarray(self.sigmas, dtype=float)
+        kinds = np.asarray(self.kinds)
+        slope = np.where(kinds == SHOULDER_LEFT, -1.0 / s,
+                         np.where(kinds == SHOULDER_RIGHT, 1.0 / s, 0.0))
+        # constants of the closed forms of memberships(); not a field (no eq/hash/repr)
+        object.__setattr__(self, "_consts", (c, -1.0 / (2.0 * s**2), slope, kinds == GAUSS))
 
     @property
     def span(self) -> float:
@@ -116,16 +123,17 @@ def memberships(terms: TermSet, x) -> np.ndarray:
     universe follow the formulas (shoulders stay at 1, Gaussians decay).
     """
     x = np.asarray(x, dtype=float)[..., None]
-    c = np.asarray(terms.centres)
-    s = np.asarray(terms.sigmas)
-    kinds = terms.kinds
-    out = np.exp(-((x - c) ** 2) / (2.0 * s**2))
-    for k, kind in enumerate(kinds):
-        if kind == SHOULDER_LEFT:
-            out[..., k] = np.clip((c[k] + s[k] - x[..., 0]) / s[k], 0.0, 1.0)
-        elif kind == SHOULDER_RIGHT:
-            out[..., k] = np.clip((x[..., 0] - (c[k] - s[k])) / s[k], 0.0, 1.0)
-    return out
+    c, neg_inv_2s2, slope, is_gauss = _arrays(terms)
+    d = x - c
+    gauss = np.exp(d * d * neg_inv_2s2)
+    # shoulders: 1 - d/s (left) or 1 + d/s (right), clipped to [0, 1]
+    lin = np.minimum(np.maximum(1.0 + slope * d, 0.0), 1.0)
+    return np.where(is_gauss, gauss, lin)
+
+
+def _arrays(terms: TermSet) -> tuple[np.ndarray, ...]:
+    """Per-term constants of the closed forms, computed once per (frozen) TermSet."""
+    return terms._consts  # set in TermSet.__post_init__
 
 
 def skfuzzy_memberships(terms: TermSet, x) -> np.ndarray:

@@ -12,7 +12,7 @@ import sys
 
 import typer
 
-from gcs import cmd_bench, cmd_plant
+from gcs import cmd_bench, cmd_link, cmd_monitor, cmd_plant, cmd_report, cmd_sitl
 from gcs import errors as gcs_errors
 
 app = typer.Typer(
@@ -24,6 +24,11 @@ app = typer.Typer(
 )
 app.add_typer(cmd_plant.app, name="plant")
 app.add_typer(cmd_bench.app, name="bench")
+app.command("link")(cmd_link.link)
+app.command("report")(cmd_report.report)
+app.command("sitl")(cmd_sitl.sitl)
+app.command("monitor")(cmd_monitor.monitor)
+app.command("zenoh-router")(cmd_monitor.zenoh_router)
 
 
 @app.command("demo")

@@ -27,3 +27,15 @@ def plant(
     from gcs.bench_plant import bench_plant
 
     _emit(bench_plant(repeats=repeats), as_json)
+
+
+@app.command("fnn")
+def fnn(
+    calls: int = typer.Option(2000, "--calls", min=10, help="numpy calls per method"),
+    skfuzzy_calls: int = typer.Option(100, "--skfuzzy-calls", min=5),
+    as_json: bool = typer.Option(False, "--json"),
+) -> None:
+    """Table 7-1 inference: vectorised numpy (Mamdani, Sugeno) vs scikit-fuzzy's control API."""
+    from gcs.bench_fnn import bench_fnn
+
+    _emit(bench_fnn(calls=calls, skfuzzy_calls=skfuzzy_calls), as_json)

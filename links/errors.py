@@ -20,7 +20,7 @@ class LinkConfigError(LinkError, ValueError):
 
 
 class LinkOpenError(LinkConfigError):
-    """A well-formed transport URL names a resource that cannot be opened (port in use, no device)."""
+    """A well-formed transport URL names a resource that cannot be opened (port in use...)."""
 
 
 class LinkProfileError(LinkConfigError):

@@ -180,8 +180,9 @@ def parse_transport_url(url: str) -> TransportUrl:
         port = int(port_text)
     except ValueError:
         raise _bad(url, f"port {port_text!r} is not an integer") from None
-    if not 0 < port < 65536:
-        raise _bad(url, f"port {port} out of range 1..65535")
+    low = 0 if kinds[scheme] == "udpin" else 1  # udpin:HOST:0 binds an ephemeral port
+    if not low <= port < 65536:
+        raise _bad(url, f"port {port} out of range {low}..65535")
     return TransportUrl(url=url, kind=kinds[scheme], host=host, port=port)
 
 
@@ -300,7 +301,6 @@ class UdpInTransport(_UdpTransport):
         url = url or f"udpin:{host}:{port}"
         addr = _resolve(url, host, port)
         super().__init__(url)
-        self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             self._sock.bind(addr)
         except OSError as exc:

@@ -1,10 +1,18 @@
 """Compiled (numba) RK4 steps of both models, for one vehicle and for batches.
 
 These are the fast path of ``sitl_plant.integrate.rk4_step``: the same equations written as
-scalar loops that numba compiles, single-vehicle (``step_n``) and batched over vehicles in
+scalar code that numba compiles, single-vehicle (``step_n``) and batched over vehicles in
 parallel (``step_batch``).  ``tests/test_kernels.py`` checks them against the numpy reference
 models to 1e-9.  Parameters travel as a packed float array (``pack_params``) whose layout is
 named below.
+
+Performance notes (docs/BENCHMARKS.md, "Plant"): a vehicle's state, the four RK4 stages and the
+intermediate states live in tuples of scalars, i.e. in registers, not in scratch arrays; each
+right-hand side is inlined into the step.  ``error_model="numpy"`` drops the ZeroDivisionError
+checks on every division (IEEE semantics instead; no division here can be by zero for valid
+parameters).  No ``fastmath``: results are bit-identical to the earlier array-based kernels.
+A batch is parallel over vehicles (rows of ``X``), each row advanced ``n_steps`` in registers
+before the next, so memory traffic is one read and one write of the row per call.
 """
 
 from __future__ import annotations
@@ -122,67 +130,77 @@ def pack_params(p: VehicleParams, thesis_drag: bool = False) -> np.ndarray:
     return np.array([values[n] for n in _PARAM_NAMES], dtype=np.float64)
 
 
-@njit(cache=True, fastmath=False)
+_OPTS = dict(cache=True, fastmath=False, error_model="numpy", boundscheck=False)
+
+
+@njit(inline="always", **_OPTS)
 def _motor_wdot(omega, volts, P):
+    """(3-65) solved for Omega_dot with the speed saturation; ``volts`` unclipped."""
     v = min(max(volts, 0.0), P[MAXV])
     wd = P[GAIN] * (v - P[KE] * omega - P[AQUAD] * omega * omega)
-    if omega >= P[MAXW] and wd > 0.0:
-        wd = 0.0
-    if omega <= 0.0 and wd < 0.0:
-        wd = 0.0
-    return wd
+    wd = 0.0 if (omega >= P[MAXW] and wd > 0.0) else wd
+    return 0.0 if (omega <= 0.0 and wd < 0.0) else wd
 
 
-@njit(cache=True, fastmath=False)
-def full_rhs(x, u, wind, P, out, scratch):
-    """Right-hand side of ``sitl_plant.full.FullModel`` for one vehicle, into ``out``."""
+@njit(inline="always", **_OPTS)
+def _rotor_thrust(om, i, climb, P):
+    """Thrust of rotor ``i`` (0-based) by the configured law, with axial inflow if enabled."""
+    if P[LAW_KF] > 0.5:
+        f0 = P[KF] * om * om
+    else:
+        vss = P[AQUAD] * om * om + P[KE] * om
+        f0 = P[KV] * vss * vss
+    f0 *= P[TF1 + i]
+    if P[INFLOW] > 0.5:
+        vh = math.sqrt(max(f0, 1e-9) / (2.0 * P[RHO] * P[DISC]))
+        k = 1.0 - climb / (3.0 * vh)
+        k = min(max(k, 0.0), 2.0)
+        f0 *= k
+    return f0
+
+
+@njit(inline="always", **_OPTS)
+def _full_rhs(x, u, wind, P):
+    """Right-hand side of ``sitl_plant.full.FullModel``: 17-tuple state -> 17-tuple xdot."""
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
     wx, wy, wz = x[10], x[11], x[12]
-    # body -> NED rotation
-    r00 = 1 - 2 * (qy * qy + qz * qz)
-    r01 = 2 * (qx * qy - qw * qz)
+    o1, o2, o3, o4 = x[13], x[14], x[15], x[16]
+    # third column of body -> NED rotation (thrust direction is -column 2)
     r02 = 2 * (qx * qz + qw * qy)
-    r10 = 2 * (qx * qy + qw * qz)
-    r11 = 1 - 2 * (qx * qx + qz * qz)
     r12 = 2 * (qy * qz - qw * qx)
-    r20 = 2 * (qx * qz - qw * qy)
-    r21 = 2 * (qy * qz + qw * qx)
     r22 = 1 - 2 * (qx * qx + qy * qy)
     relx = x[3] - wind[0]
     rely = x[4] - wind[1]
     relz = x[5] - wind[2]
     climb = -(r02 * relx + r12 * rely + r22 * relz)
-    thrust = 0.0
-    f = scratch[0:4]
-    wdot = scratch[4:8]
-    tz = 0.0
-    hz = 0.0
-    for i in range(4):
-        om = x[13 + i]
-        wdot[i] = _motor_wdot(om, u[i], P)
-        if P[LAW_KF] > 0.5:
-            f0 = P[KF] * om * om
-        else:
-            vss = P[AQUAD] * om * om + P[KE] * om
-            f0 = P[KV] * vss * vss
-        f0 *= P[TF1 + i]
-        if P[INFLOW] > 0.5:
-            vh = math.sqrt(max(f0, 1e-9) / (2.0 * P[RHO] * P[DISC]))
-            k = 1.0 - climb / (3.0 * vh)
-            k = min(max(k, 0.0), 2.0)
-            f0 *= k
-        f[i] = f0
-        thrust += f0
-        s = P[S1 + i]
-        tz += s * (P[DROT] * om * om + P[JR] * wdot[i])
-        hz -= P[JR] * s * om
+    d1 = _motor_wdot(o1, u[0], P)
+    d2 = _motor_wdot(o2, u[1], P)
+    d3 = _motor_wdot(o3, u[2], P)
+    d4 = _motor_wdot(o4, u[3], P)
+    f1 = _rotor_thrust(o1, 0, climb, P)
+    f2 = _rotor_thrust(o2, 1, climb, P)
+    f3 = _rotor_thrust(o3, 2, climb, P)
+    f4 = _rotor_thrust(o4, 3, climb, P)
+    thrust = 0.0 + f1
+    thrust += f2
+    thrust += f3
+    thrust += f4
+    jr, drot = P[JR], P[DROT]
+    tz = 0.0 + P[S1] * (drot * o1 * o1 + jr * d1)
+    tz += P[S2] * (drot * o2 * o2 + jr * d2)
+    tz += P[S3] * (drot * o3 * o3 + jr * d3)
+    tz += P[S4] * (drot * o4 * o4 + jr * d4)
+    hz = 0.0 - jr * P[S1] * o1
+    hz -= jr * P[S2] * o2
+    hz -= jr * P[S3] * o3
+    hz -= jr * P[S4] * o4
     m = P[MASS]
     half_rho = 0.5 * P[RHO]
     ax = -r02 * thrust / m - half_rho * P[DRAG_H] * abs(relx) * relx / m
     ay = -r12 * thrust / m - half_rho * P[DRAG_H] * abs(rely) * rely / m
     az = -r22 * thrust / m + P[G] - half_rho * P[DRAG_V] * abs(relz) * relz / m
-    tx = P[ARM] * (f[1] - f[3])
-    ty = P[ARM] * (f[0] - f[2])
+    tx = P[ARM] * (f2 - f4)
+    ty = P[ARM] * (f1 - f3)
     ixx, iyy, izz = P[IXX], P[IYY], P[IZZ]
     # tau - w x (I w) - w x h, h = (0, 0, hz)
     dwx = (tx - (wy * izz * wz - wz * iyy * wy) - wy * hz) / ixx
@@ -195,35 +213,37 @@ def full_rhs(x, u, wind, P, out, scratch):
         dwx = -GROUND_DAMPING * wx
         dwy = -GROUND_DAMPING * wy
         dwz = -GROUND_DAMPING * wz
-    out[0] = x[3]
-    out[1] = x[4]
-    out[2] = x[5]
-    out[3] = ax
-    out[4] = ay
-    out[5] = az
-    out[6] = 0.5 * (-qx * wx - qy * wy - qz * wz)
-    out[7] = 0.5 * (qw * wx + qy * wz - qz * wy)
-    out[8] = 0.5 * (qw * wy - qx * wz + qz * wx)
-    out[9] = 0.5 * (qw * wz + qx * wy - qy * wx)
-    out[10] = dwx
-    out[11] = dwy
-    out[12] = dwz
-    for i in range(4):
-        out[13 + i] = wdot[i]
+    return (
+        x[3], x[4], x[5], ax, ay, az,
+        0.5 * (-qx * wx - qy * wy - qz * wz),
+        0.5 * (qw * wx + qy * wz - qz * wy),
+        0.5 * (qw * wy - qx * wz + qz * wx),
+        0.5 * (qw * wz + qx * wy - qy * wx),
+        dwx, dwy, dwz, d1, d2, d3, d4,
+    )  # fmt: skip
 
 
-@njit(cache=True, fastmath=False)
-def thesis_rhs(x, u, wind, P, out, scratch):
-    """Right-hand side of ``sitl_plant.thesis.ThesisModel`` (3-90) for one vehicle."""
+@njit(inline="always", **_OPTS)
+def _thesis_rhs(x, u, wind, P):
+    """Right-hand side of ``sitl_plant.thesis.ThesisModel`` (3-90): 16-tuple -> 16-tuple."""
     phi, th, psi = x[6], x[7], x[8]
-    v2 = scratch[0:4]
-    wdot = scratch[4:8]
-    sum_v2 = 0.0
-    for i in range(4):
-        v = min(max(u[i], 0.0), P[MAXV])
-        v2[i] = v * v * P[TF1 + i]
-        sum_v2 += v2[i]
-        wdot[i] = _motor_wdot(x[12 + i], u[i], P)
+    maxv = P[MAXV]
+    v1 = min(max(u[0], 0.0), maxv)
+    v2 = min(max(u[1], 0.0), maxv)
+    v3 = min(max(u[2], 0.0), maxv)
+    v4 = min(max(u[3], 0.0), maxv)
+    q1 = v1 * v1 * P[TF1]
+    q2 = v2 * v2 * P[TF2]
+    q3 = v3 * v3 * P[TF3]
+    q4 = v4 * v4 * P[TF4]
+    sum_v2 = 0.0 + q1
+    sum_v2 += q2
+    sum_v2 += q3
+    sum_v2 += q4
+    d1 = _motor_wdot(x[12], u[0], P)
+    d2 = _motor_wdot(x[13], u[1], P)
+    d3 = _motor_wdot(x[14], u[2], P)
+    d4 = _motor_wdot(x[15], u[3], P)
     a = P[KV] * sum_v2 / P[MASS]
     cphi, sphi = math.cos(phi), math.sin(phi)
     cth, sth = math.cos(th), math.sin(th)
@@ -242,9 +262,9 @@ def thesis_rhs(x, u, wind, P, out, scratch):
         az -= hr * P[DRAG_V] * abs(relz) * relz
     lkv = P[ARM] * P[KV]
     w1, w2, w3, w4 = x[12], x[13], x[14], x[15]
-    dphi = lkv / P[IXX] * (v2[1] - v2[3])
-    dth = lkv / P[IYY] * (v2[2] - v2[0])
-    dpsi = P[JR] / P[IZZ] * (wdot[0] - wdot[1] + wdot[2] - wdot[3]) + P[DROT] / P[IZZ] * (
+    dphi = lkv / P[IXX] * (q2 - q4)
+    dth = lkv / P[IYY] * (q3 - q1)
+    dpsi = P[JR] / P[IZZ] * (d1 - d2 + d3 - d4) + P[DROT] / P[IZZ] * (
         w1 * w1 - w2 * w2 + w3 * w3 - w4 * w4
     )
     if x[2] <= -P[GROUND] and az <= 0.0:
@@ -254,100 +274,158 @@ def thesis_rhs(x, u, wind, P, out, scratch):
         dphi = -GROUND_DAMPING * x[9]
         dth = -GROUND_DAMPING * x[10]
         dpsi = -GROUND_DAMPING * x[11]
-    out[0] = x[3]
-    out[1] = x[4]
-    out[2] = x[5]
-    out[3] = ax
-    out[4] = ay
-    out[5] = az
-    out[6] = x[9]
-    out[7] = x[10]
-    out[8] = x[11]
-    out[9] = dphi
-    out[10] = dth
-    out[11] = dpsi
-    for i in range(4):
-        out[12 + i] = wdot[i]
+    return (
+        x[3], x[4], x[5], ax, ay, az, x[9], x[10], x[11], dphi, dth, dpsi, d1, d2, d3, d4,
+    )  # fmt: skip
 
 
-@njit(cache=True, fastmath=False)
-def _project(x, P, is_full):
-    if is_full:
-        if x[2] > P[GROUND]:
-            x[2] = P[GROUND]
-            if x[5] > 0.0:
-                x[5] = 0.0
-        n = math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9])
-        for i in range(6, 10):
-            x[i] /= n
-        w0 = 13
-    else:
-        if x[2] < -P[GROUND]:
-            x[2] = -P[GROUND]
-            if x[5] < 0.0:
-                x[5] = 0.0
-        w0 = 12
-    for i in range(w0, w0 + 4):
-        x[i] = min(max(x[i], 0.0), P[MAXW])
+@njit(inline="always", **_OPTS)
+def _axpy17(x, h, a):
+    """x + h a over 17-tuples."""
+    return (
+        x[0] + h * a[0], x[1] + h * a[1], x[2] + h * a[2], x[3] + h * a[3], x[4] + h * a[4],
+        x[5] + h * a[5], x[6] + h * a[6], x[7] + h * a[7], x[8] + h * a[8], x[9] + h * a[9],
+        x[10] + h * a[10], x[11] + h * a[11], x[12] + h * a[12], x[13] + h * a[13],
+        x[14] + h * a[14], x[15] + h * a[15], x[16] + h * a[16],
+    )  # fmt: skip
 
 
-@njit(cache=True, fastmath=False)
-def _rk4_inplace(x, u, wind, P, dt, is_full, k1, k2, k3, k4, tmp, scratch):
-    n = x.shape[0]
-    if is_full:
-        full_rhs(x, u, wind, P, k1, scratch)
-    else:
-        thesis_rhs(x, u, wind, P, k1, scratch)
-    for i in range(n):
-        tmp[i] = x[i] + 0.5 * dt * k1[i]
-    if is_full:
-        full_rhs(tmp, u, wind, P, k2, scratch)
-    else:
-        thesis_rhs(tmp, u, wind, P, k2, scratch)
-    for i in range(n):
-        tmp[i] = x[i] + 0.5 * dt * k2[i]
-    if is_full:
-        full_rhs(tmp, u, wind, P, k3, scratch)
-    else:
-        thesis_rhs(tmp, u, wind, P, k3, scratch)
-    for i in range(n):
-        tmp[i] = x[i] + dt * k3[i]
-    if is_full:
-        full_rhs(tmp, u, wind, P, k4, scratch)
-    else:
-        thesis_rhs(tmp, u, wind, P, k4, scratch)
-    for i in range(n):
-        x[i] = x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    _project(x, P, is_full)
+@njit(inline="always", **_OPTS)
+def _axpy16(x, h, a):
+    """x + h a over 16-tuples."""
+    return (
+        x[0] + h * a[0], x[1] + h * a[1], x[2] + h * a[2], x[3] + h * a[3], x[4] + h * a[4],
+        x[5] + h * a[5], x[6] + h * a[6], x[7] + h * a[7], x[8] + h * a[8], x[9] + h * a[9],
+        x[10] + h * a[10], x[11] + h * a[11], x[12] + h * a[12], x[13] + h * a[13],
+        x[14] + h * a[14], x[15] + h * a[15],
+    )  # fmt: skip
 
 
-@njit(cache=True, fastmath=False)
+@njit(inline="always", **_OPTS)
+def _rk4_sum17(a, b, c, d):
+    """k1 + 2 k2 + 2 k3 + k4 over 17-tuples."""
+    return (
+        a[0] + 2.0 * b[0] + 2.0 * c[0] + d[0], a[1] + 2.0 * b[1] + 2.0 * c[1] + d[1],
+        a[2] + 2.0 * b[2] + 2.0 * c[2] + d[2], a[3] + 2.0 * b[3] + 2.0 * c[3] + d[3],
+        a[4] + 2.0 * b[4] + 2.0 * c[4] + d[4], a[5] + 2.0 * b[5] + 2.0 * c[5] + d[5],
+        a[6] + 2.0 * b[6] + 2.0 * c[6] + d[6], a[7] + 2.0 * b[7] + 2.0 * c[7] + d[7],
+        a[8] + 2.0 * b[8] + 2.0 * c[8] + d[8], a[9] + 2.0 * b[9] + 2.0 * c[9] + d[9],
+        a[10] + 2.0 * b[10] + 2.0 * c[10] + d[10], a[11] + 2.0 * b[11] + 2.0 * c[11] + d[11],
+        a[12] + 2.0 * b[12] + 2.0 * c[12] + d[12], a[13] + 2.0 * b[13] + 2.0 * c[13] + d[13],
+        a[14] + 2.0 * b[14] + 2.0 * c[14] + d[14], a[15] + 2.0 * b[15] + 2.0 * c[15] + d[15],
+        a[16] + 2.0 * b[16] + 2.0 * c[16] + d[16],
+    )  # fmt: skip
+
+
+@njit(inline="always", **_OPTS)
+def _rk4_sum16(a, b, c, d):
+    """k1 + 2 k2 + 2 k3 + k4 over 16-tuples."""
+    return (
+        a[0] + 2.0 * b[0] + 2.0 * c[0] + d[0], a[1] + 2.0 * b[1] + 2.0 * c[1] + d[1],
+        a[2] + 2.0 * b[2] + 2.0 * c[2] + d[2], a[3] + 2.0 * b[3] + 2.0 * c[3] + d[3],
+        a[4] + 2.0 * b[4] + 2.0 * c[4] + d[4], a[5] + 2.0 * b[5] + 2.0 * c[5] + d[5],
+        a[6] + 2.0 * b[6] + 2.0 * c[6] + d[6], a[7] + 2.0 * b[7] + 2.0 * c[7] + d[7],
+        a[8] + 2.0 * b[8] + 2.0 * c[8] + d[8], a[9] + 2.0 * b[9] + 2.0 * c[9] + d[9],
+        a[10] + 2.0 * b[10] + 2.0 * c[10] + d[10], a[11] + 2.0 * b[11] + 2.0 * c[11] + d[11],
+        a[12] + 2.0 * b[12] + 2.0 * c[12] + d[12], a[13] + 2.0 * b[13] + 2.0 * c[13] + d[13],
+        a[14] + 2.0 * b[14] + 2.0 * c[14] + d[14], a[15] + 2.0 * b[15] + 2.0 * c[15] + d[15],
+    )  # fmt: skip
+
+
+@njit(inline="always", **_OPTS)
+def _clip_speed(w, P):
+    return min(max(w, 0.0), P[MAXW])
+
+
+@njit(inline="always", **_OPTS)
+def _full_step(x, u, wind, P, dt):
+    """One RK4 step of the full model followed by its ``project``."""
+    h = 0.5 * dt
+    k1 = _full_rhs(x, u, wind, P)
+    k2 = _full_rhs(_axpy17(x, h, k1), u, wind, P)
+    k3 = _full_rhs(_axpy17(x, h, k2), u, wind, P)
+    k4 = _full_rhs(_axpy17(x, dt, k3), u, wind, P)
+    y = _axpy17(x, dt / 6.0, _rk4_sum17(k1, k2, k3, k4))
+    d, vd = y[2], y[5]
+    if d > P[GROUND]:
+        d = P[GROUND]
+        if vd > 0.0:
+            vd = 0.0
+    n = math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
+    return (
+        y[0], y[1], d, y[3], y[4], vd, y[6] / n, y[7] / n, y[8] / n, y[9] / n,
+        y[10], y[11], y[12],
+        _clip_speed(y[13], P), _clip_speed(y[14], P), _clip_speed(y[15], P),
+        _clip_speed(y[16], P),
+    )  # fmt: skip
+
+
+@njit(inline="always", **_OPTS)
+def _thesis_step(x, u, wind, P, dt):
+    """One RK4 step of the thesis model followed by its ``project``."""
+    h = 0.5 * dt
+    k1 = _thesis_rhs(x, u, wind, P)
+    k2 = _thesis_rhs(_axpy16(x, h, k1), u, wind, P)
+    k3 = _thesis_rhs(_axpy16(x, h, k2), u, wind, P)
+    k4 = _thesis_rhs(_axpy16(x, dt, k3), u, wind, P)
+    y = _axpy16(x, dt / 6.0, _rk4_sum16(k1, k2, k3, k4))
+    z, vz = y[2], y[5]
+    if z < -P[GROUND]:
+        z = -P[GROUND]
+        if vz < 0.0:
+            vz = 0.0
+    return (
+        y[0], y[1], z, y[3], y[4], vz, y[6], y[7], y[8], y[9], y[10], y[11],
+        _clip_speed(y[12], P), _clip_speed(y[13], P), _clip_speed(y[14], P),
+        _clip_speed(y[15], P),
+    )  # fmt: skip
+
+
+@njit(**_OPTS)
+def _advance_full(x, u, wind, P, dt, n_steps):
+    s = (
+        x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11], x[12],
+        x[13], x[14], x[15], x[16],
+    )  # fmt: skip
+    uu = (u[0], u[1], u[2], u[3])
+    ww = (wind[0], wind[1], wind[2])
+    for _ in range(n_steps):
+        s = _full_step(s, uu, ww, P, dt)
+    for i in range(FULL_SIZE):
+        x[i] = s[i]
+
+
+@njit(**_OPTS)
+def _advance_thesis(x, u, wind, P, dt, n_steps):
+    s = (
+        x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11], x[12],
+        x[13], x[14], x[15],
+    )  # fmt: skip
+    uu = (u[0], u[1], u[2], u[3])
+    ww = (wind[0], wind[1], wind[2])
+    for _ in range(n_steps):
+        s = _thesis_step(s, uu, ww, P, dt)
+    for i in range(THESIS_SIZE):
+        x[i] = s[i]
+
+
+@njit(**_OPTS)
 def step_n(x, u, wind, P, dt, n_steps, is_full):
     """Advance one vehicle ``n_steps`` RK4 steps in place, inputs held."""
-    n = x.shape[0]
-    k1 = np.empty(n)
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    k4 = np.empty(n)
-    tmp = np.empty(n)
-    scratch = np.empty(8)
-    for _ in range(n_steps):
-        _rk4_inplace(x, u, wind, P, dt, is_full, k1, k2, k3, k4, tmp, scratch)
+    if is_full:
+        _advance_full(x, u, wind, P, dt, n_steps)
+    else:
+        _advance_thesis(x, u, wind, P, dt, n_steps)
 
 
-@njit(cache=True, parallel=True, fastmath=False)
+@njit(parallel=True, **_OPTS)
 def step_batch(X, U, W, P, dt, n_steps, is_full):
     """Advance ``N`` vehicles (rows of ``X``) ``n_steps`` RK4 steps in place, in parallel.
 
     ``U`` is (N, 4) volts, ``W`` (N, 3) wind NED, ``P`` (N, n_params) packed parameters."""
-    N, n = X.shape
+    N = X.shape[0]
     for j in prange(N):
-        k1 = np.empty(n)
-        k2 = np.empty(n)
-        k3 = np.empty(n)
-        k4 = np.empty(n)
-        tmp = np.empty(n)
-        scratch = np.empty(8)
-        x = X[j]
-        for _ in range(n_steps):
-            _rk4_inplace(x, U[j], W[j], P[j], dt, is_full, k1, k2, k3, k4, tmp, scratch)
+        if is_full:
+            _advance_full(X[j], U[j], W[j], P[j], dt, n_steps)
+        else:
+            _advance_thesis(X[j], U[j], W[j], P[j], dt, n_steps)

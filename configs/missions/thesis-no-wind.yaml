@@ -1,0 +1,18 @@
+# The seed's chapter 8 study: No wind (seed section 8.1, figures 8-1 to 8-3).
+# Hover at (0, 0, 1) (thesis x, y, z-up), then fly 66.15 m north at 3.5 m/s and stop.
+name: thesis-no-wind
+description: "No wind (seed section 8.1, figures 8-1 to 8-3)."
+duration_s: 40                 # hard stop (nominal mission time ~27 s)
+start_ned_m: [0, 0, 0]         # on the ground
+takeoff_alt_m: 1.0
+takeoff_speed_mps: 0.5
+hover_settle_s: 3.0
+yaw_deg: 0
+waypoints:
+  - {ned_m: [66.15, 0, -1.0], speed_mps: 3.5, tolerance_m: 0.25, hold_s: 3}
+wind:
+  steady_ned_mps: [0, 0, 0]
+link: usb-radio-20ms
+vehicle: configs/vehicles/poyi2014.yaml
+max_tilt_deg: 28                # section 8.5: pitch and roll demands limited to 28 deg
+max_speed_mps: 18              # section 8.5: speed demand saturation

@@ -1,0 +1,743 @@
+"""The cascaded PID baseline: position -> velocity -> attitude -> rate -> mixer (-> motor lead).
+
+Each stage is a small class that can be used alone, so the same code flies three ways:
+
+* ``OnboardPid`` -- the SITL vehicle's own loops (``sitl_plant.control_types.OnboardController``,
+  called at >= 250 Hz): a ``PositionTarget`` runs the whole cascade, an ``AttitudeTarget`` the
+  attitude -> rate -> mixer part, a ``MotorTarget`` passes its voltages through (clipped).
+* ``PidController(mode="offboard-motors")`` -- the ground station's cascade at 50 Hz across the
+  link, sending four voltages.
+* ``PidController(mode="offboard-attitude")`` -- the ground runs position -> velocity and sends
+  an ``AttitudeTarget``; the vehicle's ``OnboardPid`` tracks it.
+
+Saturations of the seed: speed demand <= 18 m/s (horizontal), tilt (so roll and pitch) demand
+<= 28 deg, rotor speed <= 380 rad/s (no voltage above the one whose steady speed is 380 rad/s).
+Integrators are clamped and frozen while their loop's output is saturated in the direction of
+the error (conditional integration); derivative action acts on the measurement only.
+
+Gains live in ``configs/controllers/pid.yaml`` (``load_pid_config``); ``loop_margins`` computes
+each loop's crossover, phase margin, gain margin and delay margin from the linearised model
+(motor lag + inertia + sample hold + transport delay), see ``docs/PID.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import types
+import typing
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from fnn.controller import MODES, Command
+from fnn.mixer import (
+    Mixer,
+    MotorLead,
+    max_collective_thrust_n,
+    motor_time_constant_s,
+    thrust_newtons_from_norm,
+    thrust_norm_from_newtons,
+)
+from sitl_plant.control_types import (
+    AttitudeTarget,
+    MotorTarget,
+    PositionTarget,
+    StateEstimate,
+    Target,
+)
+from sitl_plant.params import VehicleParams
+
+log = logging.getLogger(__name__)
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_PID_CONFIG = REPO_ROOT / "configs" / "controllers" / "pid.yaml"
+
+
+class PidConfigError(ValueError):
+    """A PID gains file is invalid.  ``field`` names the offending entry (dotted path)."""
+
+    def __init__(self, message: str, field: str | None = None) -> None:
+        super().__init__(message)
+        self.field = field
+
+
+# ---- gains --------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PositionGains:
+    """Position error (m) -> velocity demand (m/s)."""
+
+    kp_horizontal_1_s: float
+    kp_vertical_1_s: float
+    max_horizontal_speed_mps: float = 18.0
+    max_climb_mps: float = 3.0
+    max_descent_mps: float = 2.0
+
+
+@dataclass(frozen=True)
+class VelocityGains:
+    """Velocity error (m/s) -> acceleration demand (m/s^2) -> tilt and collective thrust."""
+
+    kp_horizontal_1_s: float
+    ki_horizontal_1_s2: float
+    kp_vertical_1_s: float
+    ki_vertical_1_s2: float
+    max_integral_horizontal_mps2: float = 3.0
+    max_integral_vertical_mps2: float = 4.0
+    # errors beyond these are not integrated (transients are the proportional term's job)
+    max_integrated_error_horizontal_mps: float = 0.5
+    max_integrated_error_vertical_mps: float = 0.5
+    max_tilt_deg: float = 28.0
+    drag_feedforward: float = 1.0  # fraction of the modelled body drag fed forward (0: none)
+    min_thrust_fraction_of_weight: float = 0.2
+    max_thrust_fraction_of_max: float = 0.9
+
+
+@dataclass(frozen=True)
+class AttitudeGains:
+    """Attitude error (rad) -> body rate demand (rad/s)."""
+
+    kp_roll_pitch_1_s: float
+    kp_yaw_1_s: float
+    max_rate_roll_pitch_deg_s: float = 220.0
+    max_rate_yaw_deg_s: float = 90.0
+
+
+@dataclass(frozen=True)
+class RateGains:
+    """Body rate error (rad/s) -> angular acceleration demand (rad/s^2) -> torque (x inertia).
+
+    ``kd_*`` multiplies the filtered measured angular acceleration (derivative on measurement)."""
+
+    kp_roll_pitch_1_s: float
+    ki_roll_pitch_1_s2: float
+    kd_roll_pitch: float
+    kp_yaw_1_s: float
+    ki_yaw_1_s2: float
+    kd_yaw: float
+    max_integral_rad_s2: float = 20.0
+    derivative_cutoff_hz: float = 20.0
+
+
+@dataclass(frozen=True)
+class MotorGains:
+    """The motor-lag lead (``fnn.mixer.MotorLead``)."""
+
+    lag_compensation: bool
+    closed_loop_time_constant_s: float
+    use_measured_speed: bool = True
+
+
+@dataclass(frozen=True)
+class CascadeGains:
+    """One cascade: its rate and its stages (inner stages absent for a position-only cascade)."""
+
+    rate_hz: float
+    position: PositionGains
+    velocity: VelocityGains
+    attitude: AttitudeGains | None = None
+    rate: RateGains | None = None
+    motor: MotorGains | None = None
+
+
+@dataclass(frozen=True)
+class PidConfig:
+    """``configs/controllers/pid.yaml``: the on-board loops and the two ground cascades."""
+
+    onboard: CascadeGains
+    offboard_motors: CascadeGains
+    offboard_attitude: CascadeGains
+
+
+_STRICTLY_POSITIVE_PREFIXES = ("kp_", "max_", "rate_hz", "derivative_cutoff", "closed_loop")
+
+
+def _build(cls, data, path: str, source: str):
+    if not isinstance(data, dict):
+        raise PidConfigError(f"{source}: {path or 'file'} must be a mapping", path or None)
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = [k for k in data if k not in fields]
+    if unknown:
+        name = f"{path}.{unknown[0]}" if path else str(unknown[0])
+        raise PidConfigError(f"{source}: unknown field {name!r}", name)
+    kwargs = {}
+    for name, f in fields.items():
+        dotted = f"{path}.{name}" if path else name
+        if name not in data:
+            if f.default is dataclasses.MISSING:
+                raise PidConfigError(f"{source}: missing field {dotted!r}", dotted)
+            continue
+        value = data[name]
+        hint = hints[name]
+        args = typing.get_args(hint)
+        optional = isinstance(hint, types.UnionType) and type(None) in args
+        inner = next((a for a in args if a is not type(None)), hint) if optional else hint
+        if value is None and optional:
+            kwargs[name] = None
+        elif dataclasses.is_dataclass(inner):
+            kwargs[name] = _build(inner, value, dotted, source)
+        elif inner is bool:
+            if not isinstance(value, bool):
+                raise PidConfigError(f"{source}: {dotted} must be true or false", dotted)
+            kwargs[name] = value
+        else:
+            if isinstance(value, bool):
+                raise PidConfigError(f"{source}: {dotted} must be a number, got {value!r}", dotted)
+            try:
+                number = float(value)
+            except (TypeError, ValueError):
+                raise PidConfigError(
+                    f"{source}: {dotted} must be a number, got {value!r}", dotted
+                ) from None
+            if not math.isfinite(number) or number < 0:
+                raise PidConfigError(f"{source}: {dotted} must be finite and >= 0", dotted)
+            if number == 0 and name.startswith(_STRICTLY_POSITIVE_PREFIXES):
+                raise PidConfigError(f"{source}: {dotted} must be > 0", dotted)
+            kwargs[name] = number
+    return cls(**kwargs)
+
+
+def pid_config_from_dict(data: dict, source: str = "<dict>") -> PidConfig:
+    """Validate a mapping into ``PidConfig``; errors name the field by its dotted path."""
+    cfg = _build(PidConfig, data, "", source)
+    for section in ("onboard", "offboard_motors"):
+        cascade = getattr(cfg, section)
+        for stage in ("attitude", "rate", "motor"):
+            if getattr(cascade, stage) is None:
+                raise PidConfigError(
+                    f"{source}: missing field '{section}.{stage}'", f"{section}.{stage}"
+                )
+    if cfg.onboard.velocity.max_tilt_deg >= 90 or cfg.offboard_motors.velocity.max_tilt_deg >= 90:
+        raise PidConfigError(f"{source}: max_tilt_deg must be < 90", "velocity.max_tilt_deg")
+    return cfg
+
+
+def load_pid_config(path: str | Path | None = None) -> PidConfig:
+    """Load the PID gains (default ``configs/controllers/pid.yaml``)."""
+    p = Path(path) if path is not None else DEFAULT_PID_CONFIG
+    if not p.is_file():
+        raise PidConfigError(f"PID gains file not found: {p}", "pid_config")
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as exc:
+        msg = f"{p}: not valid YAML ({exc})".replace("\n", " ")
+        raise PidConfigError(msg, "pid_config") from None
+    return pid_config_from_dict(data, source=str(p))
+
+
+# ---- helpers ------------------------------------------------------------------------------------
+def attitude_from_thrust_vector(thrust_ned_n: np.ndarray, yaw_rad: float) -> np.ndarray:
+    """Quaternion (body FRD -> NED) whose body -z axis is along ``thrust_ned_n``, heading
+    ``yaw_rad`` (Z-Y-X Euler: the body z axis is R e3 = (c psi s th c ph + s psi s ph,
+    s psi s th c ph - c psi s ph, c th c ph))."""
+    fx, fy, fz = (float(v) for v in thrust_ned_n)
+    n = max(math.sqrt(fx * fx + fy * fy + fz * fz), 1e-9)
+    b3 = (-fx / n, -fy / n, -fz / n)
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    x = c * b3[0] + s * b3[1]  # sin(th) cos(ph)
+    y = -s * b3[0] + c * b3[1]  # -sin(ph)
+    roll = math.asin(min(max(-y, -1.0), 1.0))
+    pitch = math.atan2(x, b3[2])
+    return _euler_to_quat(roll, pitch, yaw_rad)
+
+
+def _euler_to_quat(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """Scalar ``links.frames.euler_to_quat`` (Z-Y-X, scalar first, body -> earth)."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
+
+
+def attitude_error_frd(quaternion, quaternion_demand) -> np.ndarray:
+    """Rotation vector (small-angle, 2 x the vector part of q^-1 q_d, shortest way) taking the
+    present attitude to the demanded one, in body FRD."""
+    aw, ax, ay, az = (float(v) for v in quaternion)
+    bw, bx, by, bz = (float(v) for v in quaternion_demand)
+    ax, ay, az = -ax, -ay, -az  # conjugate of the present attitude
+    w = aw * bw - ax * bx - ay * by - az * bz
+    x = aw * bx + ax * bw + ay * bz - az * by
+    y = aw * by - ax * bz + ay * bw + az * bx
+    z = aw * bz + ax * by - ay * bx + az * bw
+    k = 2.0 if w >= 0 else -2.0
+    return np.array([k * x, k * y, k * z])
+
+
+def tilt_rad(quaternion: np.ndarray) -> float:
+    """Angle between the body z axis and the vertical."""
+    q = np.asarray(quaternion, dtype=float)
+    return math.acos(min(max(1.0 - 2.0 * (q[1] ** 2 + q[2] ** 2), -1.0), 1.0))
+
+
+def _clip_norm(v: np.ndarray, limit: float) -> tuple[np.ndarray, bool]:
+    n = float(np.linalg.norm(v))
+    if n > limit:
+        return v * (limit / n), True
+    return v, False
+
+
+# ---- stages -------------------------------------------------------------------------------------
+class PositionLoop:
+    """Position error -> velocity demand (NED), horizontal speed <= ``max_horizontal_speed``."""
+
+    def __init__(self, gains: PositionGains) -> None:
+        self.gains = gains
+
+    def reset(self) -> None:
+        pass
+
+    def update(self, position_ned_m: np.ndarray, target: PositionTarget) -> np.ndarray:
+        g = self.gains
+        v = np.array(target.velocity_ned_mps, dtype=float)
+        if target.position_ned_m is not None:
+            err = np.asarray(target.position_ned_m, dtype=float) - np.asarray(position_ned_m)
+            v[:2] += g.kp_horizontal_1_s * err[:2]
+            v[2] += g.kp_vertical_1_s * err[2]
+        v[:2], _ = _clip_norm(v[:2], g.max_horizontal_speed_mps)
+        v[2] = min(max(v[2], -g.max_climb_mps), g.max_descent_mps)
+        return v
+
+
+@dataclass(frozen=True)
+class ThrustDemand:
+    """What the velocity loop asks of the attitude loop."""
+
+    quaternion: np.ndarray
+    thrust_n: float
+    tilt_saturated: bool
+
+
+class VelocityLoop:
+    """Velocity error -> acceleration -> tilt (<= ``max_tilt_deg``) and collective thrust.
+
+    The thrust vector is ``m (a - g e_down)``; its vertical part has priority: the horizontal
+    part is cut to ``f_up tan(max_tilt)``."""
+
+    def __init__(self, gains: VelocityGains, params: VehicleParams) -> None:
+        self.gains = gains
+        self.params = params
+        self._max_thrust_n = max_collective_thrust_n(params) * gains.max_thrust_fraction_of_max
+        self.integral_mps2 = np.zeros(3)
+
+    def reset(self) -> None:
+        self.integral_mps2 = np.zeros(3)
+
+    def _drag_feedforward(self, velocity_demand_ned_mps) -> np.ndarray:
+        """The body drag (3-38) at the demanded velocity in still air, as an acceleration."""
+        p = self.params
+        v = np.asarray(velocity_demand_ned_mps, dtype=float)
+        area = np.array([p.drag_area_horizontal_m2, p.drag_area_horizontal_m2, 0.0])
+        return (self.gains.drag_feedforward * 0.5 * p.air_density_kg_m3 / p.mass_kg) * area \
+            * np.abs(v) * v
+
+    def update(self, dt_s, velocity_ned_mps, velocity_demand_ned_mps, yaw_rad) -> ThrustDemand:
+        g, p = self.gains, self.params
+        err = np.asarray(velocity_demand_ned_mps, dtype=float) - np.asarray(velocity_ned_mps)
+        kp = np.array([g.kp_horizontal_1_s, g.kp_horizontal_1_s, g.kp_vertical_1_s])
+        acc = kp * err + self.integral_mps2 + self._drag_feedforward(velocity_demand_ned_mps)
+        m = p.mass_kg
+        f_up_raw = m * (p.gravity_mps2 - acc[2])
+        f_up = min(max(f_up_raw, g.min_thrust_fraction_of_weight * p.weight_n),
+                   self._max_thrust_n * math.cos(math.radians(g.max_tilt_deg)))
+        vert_sat = f_up != f_up_raw
+        f_h, tilt_sat = _clip_norm(m * acc[:2], f_up * math.tan(math.radians(g.max_tilt_deg)))
+        thrust_vec = np.array([f_h[0], f_h[1], -f_up])
+        # conditional integration: freeze an axis whose output is saturated the same way
+        ki = np.array([g.ki_horizontal_1_s2, g.ki_horizontal_1_s2, g.ki_vertical_1_s2])
+        lim = np.array([g.max_integrated_error_horizontal_mps] * 2
+                       + [g.max_integrated_error_vertical_mps])
+        step = ki * np.minimum(np.maximum(err, -lim), lim) * dt_s
+        if tilt_sat and float(np.dot(err[:2], acc[:2])) > 0:
+            step[:2] = 0.0
+        if vert_sat and (f_up_raw - f_up) * (-err[2]) > 0:
+            step[2] = 0.0
+        integral = self.integral_mps2 + step
+        integral[:2], _ = _clip_norm(integral[:2], g.max_integral_horizontal_mps2)
+        integral[2] = min(max(integral[2], -g.max_integral_vertical_mps2),
+                          g.max_integral_vertical_mps2)
+        self.integral_mps2 = integral
+        return ThrustDemand(
+            quaternion=attitude_from_thrust_vector(thrust_vec, yaw_rad),
+            thrust_n=float(np.linalg.norm(thrust_vec)),
+            tilt_saturated=tilt_sat,
+        )
+
+
+class AttitudeLoop:
+    """Attitude error (quaternion, body frame) -> body rate demand, rates clipped."""
+
+    def __init__(self, gains: AttitudeGains) -> None:
+        self.gains = gains
+
+    def reset(self) -> None:
+        pass
+
+    def update(self, quaternion, quaternion_demand, rates_ff_frd_rad_s=None) -> np.ndarray:
+        g = self.gains
+        err = attitude_error_frd(quaternion, quaternion_demand)
+        kp = np.array([g.kp_roll_pitch_1_s, g.kp_roll_pitch_1_s, g.kp_yaw_1_s])
+        rate = kp * err
+        if rates_ff_frd_rad_s is not None:
+            rate = rate + np.asarray(rates_ff_frd_rad_s, dtype=float)
+        rp = math.radians(g.max_rate_roll_pitch_deg_s)
+        ry = math.radians(g.max_rate_yaw_deg_s)
+        lim = np.array([rp, rp, ry])
+        return np.minimum(np.maximum(rate, -lim), lim)
+
+
+class RateLoop:
+    """Body rate error -> FRD torque demand: PI on the error, D on the measured rate
+    (filtered), times the inertia, plus the gyroscopic term w x I w."""
+
+    def __init__(self, gains: RateGains, params: VehicleParams) -> None:
+        self.gains = gains
+        self.inertia = np.array(
+            [params.inertia_xx_kg_m2, params.inertia_yy_kg_m2, params.inertia_zz_kg_m2]
+        )
+        self.kp = np.array([gains.kp_roll_pitch_1_s, gains.kp_roll_pitch_1_s, gains.kp_yaw_1_s])
+        self.ki = np.array([gains.ki_roll_pitch_1_s2, gains.ki_roll_pitch_1_s2, gains.ki_yaw_1_s2])
+        self.kd = np.array([gains.kd_roll_pitch, gains.kd_roll_pitch, gains.kd_yaw])
+        self.reset()
+
+    def reset(self) -> None:
+        self.integral_rad_s2 = np.zeros(3)
+        self._last_rates: np.ndarray | None = None
+        self._accel_filtered = np.zeros(3)
+
+    def update(self, dt_s, rates_frd_rad_s, rate_demand_frd_rad_s, saturated=None) -> np.ndarray:
+        w = np.asarray(rates_frd_rad_s, dtype=float)
+        err = np.asarray(rate_demand_frd_rad_s, dtype=float) - w
+        if self._last_rates is not None and dt_s > 0:
+            raw = (w - self._last_rates) / dt_s
+            a = 1.0 - math.exp(-2 * math.pi * self.gains.derivative_cutoff_hz * dt_s)
+            self._accel_filtered = self._accel_filtered + a * (raw - self._accel_filtered)
+        self._last_rates = w
+        alpha = self.kp * err + self.integral_rad_s2 - self.kd * self._accel_filtered
+        step = self.ki * err * dt_s
+        if saturated is not None:
+            # freeze an axis the mixer could not deliver, while the error pushes the same way
+            step = np.where(np.asarray(saturated) & (err * alpha > 0), 0.0, step)
+        lim = self.gains.max_integral_rad_s2
+        self.integral_rad_s2 = np.minimum(np.maximum(self.integral_rad_s2 + step, -lim), lim)
+        ix, iy, iz = self.inertia
+        gyro = np.array([(iz - iy) * w[1] * w[2], (ix - iz) * w[2] * w[0],
+                         (iy - ix) * w[0] * w[1]])  # w x (I w)
+        return self.inertia * alpha + gyro
+
+
+# ---- cascades -----------------------------------------------------------------------------------
+class _Clocked:
+    """dt from successive ``t_s`` (the first step, or a stall, falls back to the period)."""
+
+    def __init__(self, rate_hz: float) -> None:
+        self.period_s = 1.0 / rate_hz
+        self._last_t: float | None = None
+
+    def reset(self) -> None:
+        self._last_t = None
+
+    def dt(self, t_s: float) -> float:
+        last, self._last_t = self._last_t, float(t_s)
+        if last is None:
+            return self.period_s
+        return min(max(float(t_s) - last, 0.0), 5.0 * self.period_s)
+
+
+class _InnerCascade:
+    """attitude -> rate -> mixer -> motor lead, shared by the on-board and ground cascades."""
+
+    def __init__(self, gains: CascadeGains, params: VehicleParams, yaw_sign: float,
+                 motor_lag: bool) -> None:
+        assert gains.attitude is not None and gains.rate is not None and gains.motor is not None
+        self.params = params
+        self.attitude = AttitudeLoop(gains.attitude)
+        self.rate = RateLoop(gains.rate, params)
+        self.mixer = Mixer(params=params, yaw_sign=yaw_sign)
+        m = gains.motor
+        self.use_measured_speed = m.use_measured_speed
+        self.lead = MotorLead(params, m.closed_loop_time_constant_s, self.mixer.max_volts_v,
+                              enabled=m.lag_compensation and motor_lag)
+        self._saturated = np.zeros(3, dtype=bool)
+        self._seeded = False
+        self.last_rate_demand = np.zeros(3)
+
+    def reset(self) -> None:
+        self.rate.reset()
+        self.lead.reset()
+        self._saturated = np.zeros(3, dtype=bool)
+        self._seeded = False
+
+    def update(self, dt_s, estimate: StateEstimate, quaternion_demand, thrust_n,
+               rates_ff=None) -> np.ndarray:
+        rate_demand = self.attitude.update(estimate.quaternion, quaternion_demand, rates_ff)
+        self.last_rate_demand = rate_demand
+        torque = self.rate.update(dt_s, estimate.rates_frd_rad_s, rate_demand, self._saturated)
+        f = self.mixer.rotor_thrusts(thrust_n, torque)
+        _, achieved = self.mixer.wrench(f)
+        self._saturated = np.abs(achieved - torque) > 1e-6 * (1.0 + np.abs(torque))
+        vss = self.mixer.thrusts_to_volts(f)
+        measured = estimate.motor_speed_rad_s
+        if not self._seeded:
+            # start the lead's motor model from the rotor speeds when telemetry has them
+            if measured is not None:
+                self.lead.reset(self.params.steady_voltage_v(np.asarray(measured, dtype=float)))
+            self._seeded = True
+        return self.lead.command(dt_s, vss, measured if self.use_measured_speed else None)
+
+    def passthrough(self, dt_s, volts) -> np.ndarray:
+        v = np.clip(np.asarray(volts, dtype=float), 0.0, self.mixer.max_volts_v)
+        self.lead.observe(dt_s, v)
+        return v
+
+
+class OnboardPid:
+    """The vehicle's on-board loops (implements ``OnboardController``)."""
+
+    name = "pid-onboard"
+
+    def __init__(self, params: VehicleParams, config: PidConfig | None = None,
+                 yaw_sign: float = 1.0, motor_lag: bool = True) -> None:
+        self.config = config if config is not None else load_pid_config()
+        g = self.config.onboard
+        self.params = params
+        self.clock = _Clocked(g.rate_hz)
+        self.position = PositionLoop(g.position)
+        self.velocity = VelocityLoop(g.velocity, params)
+        self.inner = _InnerCascade(g, params, yaw_sign, motor_lag)
+        self.last_velocity_demand = np.zeros(3)
+        self.last_attitude_demand = AttitudeTarget()
+
+    @classmethod
+    def for_model(cls, model, params: VehicleParams, config: PidConfig | None = None):
+        """Yaw sign from the model; the motor-lag lead only where thrust lags (the full model:
+        the thesis model's thrust follows V^2 instantly)."""
+        return cls(params, config, yaw_sign=float(model.yaw_sign), motor_lag=model.name == "full")
+
+    def reset(self) -> None:
+        self.clock.reset()
+        self.velocity.reset()
+        self.inner.reset()
+
+    def update(self, t_s: float, estimate: StateEstimate, target: Target) -> np.ndarray:
+        dt = self.clock.dt(t_s)
+        if isinstance(target, MotorTarget):
+            return self.inner.passthrough(dt, target.volts)
+        if isinstance(target, AttitudeTarget):
+            thrust = thrust_newtons_from_norm(target.thrust_norm, self.params)
+            self.last_attitude_demand = target
+            return self.inner.update(dt, estimate, target.quaternion, thrust,
+                                     target.body_rates_frd_rad_s)
+        v_dem = self.position.update(estimate.position_ned_m, target)
+        self.last_velocity_demand = v_dem
+        demand = self.velocity.update(dt, estimate.velocity_ned_mps, v_dem, target.yaw_rad)
+        self.last_attitude_demand = AttitudeTarget(
+            quaternion=demand.quaternion,
+            thrust_norm=thrust_norm_from_newtons(demand.thrust_n, self.params),
+        )
+        return self.inner.update(dt, estimate, demand.quaternion, demand.thrust_n)
+
+
+class PidController:
+    """The ground station's PID baseline (``fnn.controller.Controller``).
+
+    ``mode="offboard-motors"``: the whole cascade (``config.offboard_motors``) -> four volts.
+    ``mode="offboard-attitude"``: position -> velocity (``config.offboard_attitude``) -> an
+    ``AttitudeTarget`` for the vehicle's on-board loops."""
+
+    name = "pid"
+
+    def __init__(self, params: VehicleParams, mode: str = "offboard-motors",
+                 config: PidConfig | None = None, yaw_sign: float = 1.0,
+                 motor_lag: bool = True) -> None:
+        if mode not in MODES:
+            raise PidConfigError(f"unknown mode {mode!r}: choose one of {', '.join(MODES)}",
+                                 "mode")
+        self.mode = mode
+        self.config = config if config is not None else load_pid_config()
+        g = self.config.offboard_motors if mode == "offboard-motors" else \
+            self.config.offboard_attitude
+        self.gains = g
+        self.params = params
+        self.clock = _Clocked(g.rate_hz)
+        self.position = PositionLoop(g.position)
+        self.velocity = VelocityLoop(g.velocity, params)
+        self.inner = _InnerCascade(g, params, yaw_sign, motor_lag) if g.attitude else None
+        self.last_velocity_demand = np.zeros(3)
+        self.last_attitude_demand = AttitudeTarget()
+
+    @classmethod
+    def for_model(cls, model, params: VehicleParams, mode: str = "offboard-motors",
+                  config: PidConfig | None = None) -> PidController:
+        return cls(params, mode, config, yaw_sign=float(model.yaw_sign),
+                   motor_lag=model.name == "full")
+
+    def reset(self) -> None:
+        self.clock.reset()
+        self.velocity.reset()
+        if self.inner is not None:
+            self.inner.reset()
+
+    def update(self, t_s: float, estimate: StateEstimate, target: PositionTarget) -> Command:
+        dt = self.clock.dt(t_s)
+        v_dem = self.position.update(estimate.position_ned_m, target)
+        self.last_velocity_demand = v_dem
+        demand = self.velocity.update(dt, estimate.velocity_ned_mps, v_dem, target.yaw_rad)
+        att = AttitudeTarget(
+            quaternion=demand.quaternion,
+            thrust_norm=thrust_norm_from_newtons(demand.thrust_n, self.params),
+        )
+        self.last_attitude_demand = att
+        if self.mode == "offboard-attitude":
+            return att
+        return self.inner.update(dt, estimate, demand.quaternion, demand.thrust_n)
+
+
+# ---- linear design model and margins ------------------------------------------------------------
+@dataclass(frozen=True)
+class LoopMargins:
+    """Open-loop figures of one loop (broken at its plant input), from the linear model."""
+
+    crossover_rad_s: float
+    phase_margin_deg: float
+    gain_margin_db: float  # inf when the phase never reaches -180 deg above crossover
+    delay_margin_s: float
+
+
+_W = np.logspace(-3, 3.5, 40000)
+
+
+def _margins(open_loop: np.ndarray, w: np.ndarray = _W) -> LoopMargins:
+    mag = np.abs(open_loop)
+    phase = np.unwrap(np.angle(open_loop))
+    # bring the low-frequency phase into (-360, 0]
+    phase -= 2 * np.pi * np.ceil(phase[0] / (2 * np.pi))
+    above = mag >= 1.0
+    idx = np.nonzero(above[:-1] & ~above[1:])[0]
+    if idx.size == 0:
+        return LoopMargins(float("nan"), float("nan"), float("inf"), float("nan"))
+    i = idx[-1]
+    # interpolate in log-magnitude
+    f = np.log(mag[i]) / (np.log(mag[i]) - np.log(mag[i + 1]))
+    wc = float(np.exp(np.log(w[i]) + f * (np.log(w[i + 1]) - np.log(w[i]))))
+    ph = float(phase[i] + f * (phase[i + 1] - phase[i]))
+    pm = math.degrees(ph) + 180.0
+    gm = float("inf")
+    cross = np.nonzero((phase[:-1] > -np.pi) & (phase[1:] <= -np.pi) & (w[:-1] >= wc))[0]
+    if cross.size:
+        gm = float(-20 * np.log10(mag[cross[0]]))
+    return LoopMargins(wc, pm, gm, math.radians(pm) / wc if pm > 0 else 0.0)
+
+
+def _thrust_lag(s, gains: CascadeGains, params: VehicleParams, motor_lag: bool):
+    """Thrust (or differential thrust) response to its demand: the motors' first-order lag at
+    hover, or the lead's closed-loop ``tau_c``; 1 for a model whose thrust follows V^2."""
+    if not motor_lag:
+        return np.ones_like(s)
+    m = gains.motor
+    if m is not None and m.lag_compensation:
+        tau = m.closed_loop_time_constant_s
+    else:
+        tau = float(motor_time_constant_s(params.hover_speed_rad_s, params))
+    return 1.0 / (tau * s + 1.0)
+
+
+def _inner_closed_loops(s, gains: CascadeGains, params, delay, motor_lag):
+    """Open and closed loops of the rate and attitude stages: dict of arrays."""
+    rg, ag = gains.rate, gains.attitude
+    lag = _thrust_lag(s, gains, params, motor_lag)
+    out = {}
+    for axis, kp, ki, kd, ka in (
+        ("roll_pitch", rg.kp_roll_pitch_1_s, rg.ki_roll_pitch_1_s2, rg.kd_roll_pitch,
+         ag.kp_roll_pitch_1_s),
+        ("yaw", rg.kp_yaw_1_s, rg.ki_yaw_1_s2, rg.kd_yaw, ag.kp_yaw_1_s),
+    ):
+        plant = lag * delay / s  # angular acceleration demand -> measured body rate
+        wf = 2 * np.pi * rg.derivative_cutoff_hz
+        c = kp + ki / s
+        dterm = kd * s / (s / wf + 1.0)
+        l_rate = (c + dterm) * plant
+        t_rate = c * plant / (1.0 + l_rate)
+        l_att = ka * t_rate / s
+        out[f"rate_{axis}"] = l_rate
+        out[f"attitude_{axis}"] = l_att
+        out[f"t_attitude_{axis}"] = l_att / (1.0 + l_att)
+    out["thrust_lag"] = lag
+    return out
+
+
+def loop_open_responses(gains: CascadeGains, params: VehicleParams, delay_s: float = 0.0,
+                        motor_lag: bool = True, inner: CascadeGains | None = None,
+                        w: np.ndarray = _W) -> dict[str, np.ndarray]:
+    """Open-loop frequency responses L(jw) of every loop of a cascade.
+
+    Linear model at hover: thrust differences lag their demand (``_thrust_lag``), the rate
+    loop's plant is that lag over ``s`` (torque = inertia x demanded angular acceleration), small
+    tilts give a horizontal acceleration ``g tilt``, so the velocity loop's plant is the closed
+    attitude loop over ``s``; the vertical one is the thrust lag over ``s``.  Every loop that runs
+    in ``gains`` sees ``exp(-s (delay_s + T/2))`` (the link round trip plus the zero-order hold).
+    With ``inner`` (offboard-attitude) the attitude and rate stages are ``inner``'s, on the
+    vehicle at its own rate without the link delay, and only the ground loops see ``delay_s``.
+    """
+    s = 1j * w
+    d_outer = np.exp(-s * (delay_s + 0.5 / gains.rate_hz))
+    if inner is None:
+        loops = _inner_closed_loops(s, gains, params, d_outer, motor_lag)
+        d_vel = np.ones_like(s)  # the delay is already inside the closed inner loops
+        lag_v = loops["thrust_lag"] * d_outer
+    else:
+        d_in = np.exp(-s * 0.5 / inner.rate_hz)
+        loops = _inner_closed_loops(s, inner, params, d_in, motor_lag)
+        d_vel = d_outer
+        lag_v = loops["thrust_lag"] * d_in * d_outer
+    vg, pg = gains.velocity, gains.position
+    l_vh = (vg.kp_horizontal_1_s + vg.ki_horizontal_1_s2 / s) * loops["t_attitude_roll_pitch"] \
+        * d_vel / s
+    l_vv = (vg.kp_vertical_1_s + vg.ki_vertical_1_s2 / s) * lag_v / s
+    l_ph = pg.kp_horizontal_1_s * (l_vh / (1.0 + l_vh)) / s
+    l_pv = pg.kp_vertical_1_s * (l_vv / (1.0 + l_vv)) / s
+    result = {k: v for k, v in loops.items() if not k.startswith(("t_", "thrust_lag"))}
+    if inner is not None:
+        result = {f"onboard_{k}": v for k, v in result.items()}
+    result.update(velocity_horizontal=l_vh, velocity_vertical=l_vv,
+                  position_horizontal=l_ph, position_vertical=l_pv)
+    return result
+
+
+def loop_margins(gains: CascadeGains, params: VehicleParams, delay_s: float = 0.0,
+                 motor_lag: bool = True, inner: CascadeGains | None = None
+                 ) -> dict[str, LoopMargins]:
+    """Crossover, phase, gain and delay margins of every loop (see ``loop_open_responses``)."""
+    return {k: _margins(v) for k, v in
+            loop_open_responses(gains, params, delay_s, motor_lag, inner).items()}
+
+
+def margins_report(config: PidConfig, params: VehicleParams, link_delay_s: float = 0.040
+                   ) -> str:
+    """A text table of the margins of the three configurations (``python -m fnn.pid``)."""
+    cases = (
+        ("onboard (no link)", loop_margins(config.onboard, params)),
+        (f"offboard-motors ({link_delay_s * 1e3:.0f} ms round trip)",
+         loop_margins(config.offboard_motors, params, link_delay_s)),
+        (f"offboard-attitude ({link_delay_s * 1e3:.0f} ms round trip)",
+         loop_margins(config.offboard_attitude, params, link_delay_s, inner=config.onboard)),
+    )
+    lines = []
+    for title, margins in cases:
+        lines.append(title)
+        lines.append(f"  {'loop':28s} {'w_c rad/s':>10s} {'PM deg':>8s} {'GM dB':>8s} "
+                     f"{'DM ms':>8s}")
+        for name, m in margins.items():
+            lines.append(f"  {name:28s} {m.crossover_rad_s:10.2f} {m.phase_margin_deg:8.1f} "
+                         f"{m.gain_margin_db:8.1f} {m.delay_margin_s * 1e3:8.1f}")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":  # pragma: no cover - a design aid
+    from sitl_plant.params import load_vehicle
+
+    print(margins_report(load_pid_config(), load_vehicle()))

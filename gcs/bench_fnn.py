@@ -1,0 +1,67 @@
+"""Fuzzy inference speed: the Table 7-1 (7 x 7, 49-rule) system through the vectorised numpy
+path (Mamdani and Sugeno) and through scikit-fuzzy's control API, measured side by side in one
+process.  Each figure is the median of per-call timings (``perf_counter`` measures the benchmark
+only; it is not a simulation clock).  The inputs cycle through a fixed set of points drawn from a
+seeded Generator, the same for every method.
+
+The fuzzy-neural hierarchy's 50 Hz step (position + attitude controllers) is to be added under
+``"hierarchy"`` once the controller exists (see docs/BENCHMARKS.md, ## FNN).
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import numpy as np
+
+from fnn.fuzzy_infer import FuzzyAdjuster, skfuzzy_compute
+
+
+def _per_call_us(fn, points, calls: int) -> dict:
+    fn(*points[0])  # warm-up
+    times = []
+    for k in range(calls):
+        e, d = points[k % len(points)]
+        t0 = time.perf_counter()
+        fn(e, d)
+        times.append((time.perf_counter() - t0) * 1e6)
+    times.sort()
+    return {"median_us": statistics.median(times), "p99_us": times[int(0.99 * (len(times) - 1))],
+            "calls": calls}
+
+
+def bench_fnn(calls: int = 2000, skfuzzy_calls: int = 100, n_points: int = 201,
+              seed: int = 0) -> dict:
+    adj = FuzzyAdjuster.from_table()
+    rng = np.random.default_rng(seed)
+    points = list(zip(rng.uniform(-1, 1, 64), rng.uniform(-3, 3, 64), strict=True))
+    sim = adj.skfuzzy_simulation(n_points=n_points)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # skfuzzy's numpy deprecation warnings, per call
+        sk = _per_call_us(lambda e, d: skfuzzy_compute(sim, e, d), points, skfuzzy_calls)
+    mam = _per_call_us(lambda e, d: adj.mamdani(e, d, n_points=n_points), points, calls)
+    sug = _per_call_us(adj.sugeno, points, calls)
+    # batched: many (e, ė) pairs in one call (e.g. a training set, or many vehicles)
+    big_e, big_d = rng.uniform(-1, 1, 10_000), rng.uniform(-3, 3, 10_000)
+    batch = {}
+    for name, fn in (("mamdani", lambda: adj.mamdani(big_e, big_d, n_points=n_points)),
+                     ("sugeno", lambda: adj.sugeno(big_e, big_d))):
+        fn()
+        reps = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            fn()
+            reps.append((time.perf_counter() - t0) * 1e6 / len(big_e))
+        batch[name] = statistics.median(reps)
+    return {
+        "system": "table_7_1: 2 inputs x 7 terms, 49 rules, Mamdani min/max/centroid",
+        "universe_points": n_points,
+        "single_call": {"numpy_mamdani": mam, "numpy_sugeno": sug, "skfuzzy_control": sk},
+        "ratio_skfuzzy_over_numpy_mamdani": sk["median_us"] / mam["median_us"],
+        "ratio_skfuzzy_over_numpy_sugeno": sk["median_us"] / sug["median_us"],
+        "batched_10000_us_per_point": batch,
+        "hierarchy": None,  # the full fuzzy-neural controller's 50 Hz step: added later
+    }

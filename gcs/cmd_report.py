@@ -1,0 +1,21 @@
+"""``gcs report DIR... [--out FILE]``: a Markdown report over run directories."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from gcs.report import write_report
+
+
+def report(
+    dirs: list[Path] = typer.Argument(..., help="run directories (each with metrics.json)"),
+    out: Path = typer.Option(None, "--out", help="report file (default DIR/report.md, or "
+                             "report.md in the runs' common parent)"),
+    plots: bool = typer.Option(True, "--plots/--no-plots",
+                               help="draw missing plots from each run's time series"),
+) -> None:
+    """Render a metrics table across runs, with their plots linked."""
+    path = write_report(dirs, out, draw_missing_plots=plots)
+    print(path)

@@ -1,0 +1,403 @@
+"""MAVLink 2 encoding and decoding: the project's only door to pymavlink.
+
+The dialect is fixed and explicit: ``pymavlink.dialects.v20.common`` (MAVLink 2, ``common.xml``).
+``mavutil`` is never imported here (it sets ``os.environ['MAVLINK_DIALECT']`` on import), and no
+environment variable is read.
+
+* ``MavlinkCodec(system_id, component_id, signing_key=None)`` packs messages with explicit source
+  ids (pymavlink's default 255/0 makes MAVSDK ignore a vehicle) and a per-codec sequence number,
+  and decodes byte strings (one datagram or several whole frames) into messages without ever
+  raising: bad CRC, truncated frames, unknown message ids and junk bytes are counted in
+  ``codec.counters``.
+* Signing (MAVLink 2, ``sha256(key + frame)[:6]``): with a key every outgoing frame is signed and
+  every incoming frame must be signed with that key and carry a timestamp that increases per
+  stream ``(link_id, sysid, compid)``; unsigned, badly signed and replayed frames are rejected and
+  counted (``unsigned_rejected``, ``bad_signature``, ``replayed``).  The timestamp is in units of
+  10 us since 2015-01-01; give ``signing_time_s`` (a function returning seconds since the Unix
+  epoch, e.g. ``RealTimeClock.wall_time_s``) so it follows the wall clock as the spec asks.
+  Verification is done here rather than by pymavlink, whose check records a stream's timestamp
+  before checking the signature (so one forged frame could lock a stream out).
+* ``FrameSplitter`` cuts a byte stream (serial) into whole v1/v2 frames by their length fields,
+  without checking CRCs.
+* ``message_to_dict`` gives a JSON-able dict (bytes -> list of ints, non-finite floats -> None).
+* Constants (``MAV_CMD_*``, ``MAV_RESULT_*``, ``MAV_MODE_FLAG_*``, ``MAVLINK_MSG_ID_*``, ...)
+  are re-exported: ``from links import mavlink as mav; mav.MAV_CMD_COMPONENT_ARM_DISARM``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import struct
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import common as _common
+
+# Types ---------------------------------------------------------------------------------------
+MavlinkMessage = _common.MAVLink_message
+MAVLinkMessage = MavlinkMessage
+
+PROTOCOL_MARKER_V1 = 0xFE
+PROTOCOL_MARKER_V2 = 0xFD
+HEADER_LEN_V1 = 6
+HEADER_LEN_V2 = 10
+CRC_LEN = 2
+SIGNATURE_LEN = 13
+IFLAG_SIGNED = 0x01
+#: 2015-01-01T00:00:00Z in Unix seconds: the epoch of MAVLink signing timestamps.
+SIGNING_EPOCH_UNIX_S = 1420070400
+#: a new stream may start at most one minute behind our own signing time (the spec's rule)
+NEW_STREAM_WINDOW_TICKS = 60 * 100_000
+
+# Counter names of MavlinkCodec.counters (all start at 0).
+COUNTER_NAMES = (
+    "frames_sent",
+    "bytes_sent",
+    "frames_received",
+    "bytes_received",
+    "bad_crc",
+    "truncated",
+    "unknown_id",
+    "junk_bytes",
+    "bad_frame",
+    "unsigned_rejected",
+    "bad_signature",
+    "replayed",
+    "encode_errors",
+)
+
+
+def __getattr__(name: str):
+    """Re-export the dialect's upper-case constants (MAV_CMD_*, MAV_RESULT_*, MAVLINK_MSG_ID_*)."""
+    if name.isupper() and hasattr(_common, name):
+        return getattr(_common, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+# Explicit re-exports of the constants the project uses most (the rest via __getattr__).
+MAV_TYPE_QUADROTOR = _common.MAV_TYPE_QUADROTOR
+MAV_TYPE_GCS = _common.MAV_TYPE_GCS
+MAV_AUTOPILOT_PX4 = _common.MAV_AUTOPILOT_PX4
+MAV_AUTOPILOT_INVALID = _common.MAV_AUTOPILOT_INVALID
+MAV_STATE_STANDBY = _common.MAV_STATE_STANDBY
+MAV_STATE_ACTIVE = _common.MAV_STATE_ACTIVE
+MAV_STATE_CRITICAL = _common.MAV_STATE_CRITICAL
+MAV_MODE_FLAG_SAFETY_ARMED = _common.MAV_MODE_FLAG_SAFETY_ARMED
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = _common.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+MAV_MODE_FLAG_STABILIZE_ENABLED = _common.MAV_MODE_FLAG_STABILIZE_ENABLED
+MAV_MODE_FLAG_GUIDED_ENABLED = _common.MAV_MODE_FLAG_GUIDED_ENABLED
+MAV_MODE_FLAG_AUTO_ENABLED = _common.MAV_MODE_FLAG_AUTO_ENABLED
+MAV_RESULT_ACCEPTED = _common.MAV_RESULT_ACCEPTED
+MAV_RESULT_TEMPORARILY_REJECTED = _common.MAV_RESULT_TEMPORARILY_REJECTED
+MAV_RESULT_DENIED = _common.MAV_RESULT_DENIED
+MAV_RESULT_UNSUPPORTED = _common.MAV_RESULT_UNSUPPORTED
+MAV_RESULT_FAILED = _common.MAV_RESULT_FAILED
+MAV_CMD_COMPONENT_ARM_DISARM = _common.MAV_CMD_COMPONENT_ARM_DISARM
+MAV_CMD_NAV_TAKEOFF = _common.MAV_CMD_NAV_TAKEOFF
+MAV_CMD_NAV_LAND = _common.MAV_CMD_NAV_LAND
+MAV_CMD_NAV_WAYPOINT = _common.MAV_CMD_NAV_WAYPOINT
+MAV_CMD_DO_SET_MODE = _common.MAV_CMD_DO_SET_MODE
+MAV_CMD_SET_MESSAGE_INTERVAL = _common.MAV_CMD_SET_MESSAGE_INTERVAL
+MAV_CMD_REQUEST_MESSAGE = _common.MAV_CMD_REQUEST_MESSAGE
+MAV_PARAM_TYPE_REAL32 = _common.MAV_PARAM_TYPE_REAL32
+MAV_FRAME_LOCAL_NED = _common.MAV_FRAME_LOCAL_NED
+MAV_FRAME_BODY_NED = _common.MAV_FRAME_BODY_NED
+MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = _common.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+MAV_MISSION_TYPE_MISSION = _common.MAV_MISSION_TYPE_MISSION
+MAV_MISSION_ACCEPTED = _common.MAV_MISSION_ACCEPTED
+MAV_SEVERITY_INFO = _common.MAV_SEVERITY_INFO
+MAV_SEVERITY_WARNING = _common.MAV_SEVERITY_WARNING
+MAV_SEVERITY_CRITICAL = _common.MAV_SEVERITY_CRITICAL
+
+
+def message_class(name_or_id: str | int):
+    """The pymavlink class of a message by name (``"HEARTBEAT"``) or id, or None."""
+    if isinstance(name_or_id, int):
+        return _common.mavlink_map.get(name_or_id)
+    return getattr(_common, f"MAVLink_{name_or_id.lower()}_message", None)
+
+
+def message_id(name: str) -> int | None:
+    """Numeric id of a message name, or None if ``common`` has no such message."""
+    cls = message_class(name)
+    return None if cls is None else int(cls.id)
+
+
+def message_name(msg_id: int) -> str | None:
+    cls = message_class(msg_id)
+    return None if cls is None else str(cls.msgname)
+
+
+def signing_timestamp(unix_time_s: float) -> int:
+    """MAVLink signing timestamp (10 us ticks since 2015-01-01) of a Unix time."""
+    return max(0, int((unix_time_s - SIGNING_EPOCH_UNIX_S) * 100_000))
+
+
+def frame_is_signed(frame: bytes) -> bool:
+    return len(frame) > 2 and frame[0] == PROTOCOL_MARKER_V2 and bool(frame[2] & IFLAG_SIGNED)
+
+
+def frame_source(frame: bytes) -> tuple[int, int] | None:
+    """(sysid, compid) from a frame header, or None if too short."""
+    if len(frame) >= HEADER_LEN_V2 and frame[0] == PROTOCOL_MARKER_V2:
+        return frame[5], frame[6]
+    if len(frame) >= HEADER_LEN_V1 and frame[0] == PROTOCOL_MARKER_V1:
+        return frame[3], frame[4]
+    return None
+
+
+def frame_length(header: bytes) -> int | None:
+    """Total length of the frame whose first 3 bytes are given (None: not a frame start)."""
+    if len(header) < 3:
+        return None
+    if header[0] == PROTOCOL_MARKER_V2:
+        n = HEADER_LEN_V2 + header[1] + CRC_LEN
+        return n + SIGNATURE_LEN if header[2] & IFLAG_SIGNED else n
+    if header[0] == PROTOCOL_MARKER_V1:
+        return HEADER_LEN_V1 + header[1] + CRC_LEN
+    return None
+
+
+def _jsonable(value):
+    if isinstance(value, bytes | bytearray):
+        return list(value)
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    return value
+
+
+def message_to_dict(msg: MavlinkMessage, with_header: bool = True) -> dict:
+    """A JSON-able dict of a message: ``mavpackettype``, its fields, and (optionally) the
+    header's ``sysid``/``compid``/``seq``.  Char arrays become str, byte arrays lists of ints,
+    NaN / inf become None."""
+    d: dict = {"mavpackettype": msg.get_type()}
+    for name in msg.get_fieldnames():
+        d[name] = _jsonable(msg.format_attr(name))
+    if with_header:
+        try:
+            d["sysid"] = int(msg.get_srcSystem())
+            d["compid"] = int(msg.get_srcComponent())
+            d["seq"] = int(msg.get_seq())
+        except (AttributeError, TypeError):
+            pass
+    return d
+
+
+class _NullFile:
+    def write(self, data) -> None:  # pragma: no cover - never called (we pack, not send)
+        pass
+
+
+@dataclass(frozen=True)
+class Decoded:
+    """One decoded message with what the codec knows of its frame."""
+
+    msg: MavlinkMessage
+    signed: bool
+    link_id: int | None
+
+
+class MavlinkCodec:
+    """Encode and decode MAVLink 2 ``common`` messages for one endpoint (sysid, compid).
+
+    ``accept_unsigned`` lists message ids accepted unsigned even when a key is set (default none;
+    the spec suggests RADIO_STATUS as a candidate).  Signing ``link_id`` is ours on outgoing
+    frames.  Never raises on input; see ``counters``."""
+
+    def __init__(
+        self,
+        system_id: int,
+        component_id: int,
+        signing_key: bytes | None = None,
+        *,
+        link_id: int = 0,
+        signing_time_s: Callable[[], float] | None = None,
+        accept_unsigned: Iterable[int] = (),
+    ) -> None:
+        if not (0 <= system_id <= 255 and 0 <= component_id <= 255):
+            raise ValueError(f"system/component ids must be 0..255, got {system_id}/{component_id}")
+        if signing_key is not None and len(signing_key) != 32:
+            raise ValueError(f"signing key must be 32 bytes, got {len(signing_key)}")
+        self.system_id = int(system_id)
+        self.component_id = int(component_id)
+        self.signing_key = None if signing_key is None else bytes(signing_key)
+        self._signing_time_s = signing_time_s
+        self.accept_unsigned = frozenset(int(i) for i in accept_unsigned)
+        self._tx = _common.MAVLink(_NullFile(), srcSystem=self.system_id,
+                                   srcComponent=self.component_id)
+        self._rx = _common.MAVLink(_NullFile(), srcSystem=self.system_id,
+                                   srcComponent=self.component_id)
+        self._rx.robust_parsing = True
+        if self.signing_key is not None:
+            self._tx.signing.secret_key = self.signing_key
+            self._tx.signing.sign_outgoing = True
+            self._tx.signing.link_id = int(link_id) & 0xFF
+        self._streams: dict[tuple[int, int, int], int] = {}
+        self.counters: dict[str, int] = dict.fromkeys(COUNTER_NAMES, 0)
+
+    # ---- building and encoding ----------------------------------------------------------------
+    @property
+    def mav(self):
+        """The pymavlink ``MAVLink`` object, for its ``*_encode`` message constructors."""
+        return self._tx
+
+    def build(self, name: str, **fields) -> MavlinkMessage:
+        """A message by name and keyword fields, e.g. ``build("PING", time_usec=1, seq=0, ...)``."""
+        cls = message_class(name)
+        if cls is None:
+            raise ValueError(f"unknown MAVLink message {name!r}")
+        return cls(**fields)
+
+    def encode(self, msg: MavlinkMessage) -> bytes:
+        """Pack one message as a MAVLink 2 frame from (system_id, component_id), signed if a key
+        is set."""
+        if self.signing_key is not None and self._signing_time_s is not None:
+            now = signing_timestamp(self._signing_time_s())
+            self._tx.signing.timestamp = max(self._tx.signing.timestamp, now)
+        buf = msg.pack(self._tx)
+        self._tx.seq = (self._tx.seq + 1) % 256
+        self.counters["frames_sent"] += 1
+        self.counters["bytes_sent"] += len(buf)
+        return buf
+
+    def pack(self, name: str, **fields) -> bytes:
+        return self.encode(self.build(name, **fields))
+
+    @property
+    def signing_timestamp(self) -> int:
+        return int(self._tx.signing.timestamp)
+
+    # ---- decoding -----------------------------------------------------------------------------
+    def decode(self, data: bytes) -> list[MavlinkMessage]:
+        """Decode whole frames in ``data`` (a datagram, or frames cut by ``FrameSplitter``)."""
+        return [d.msg for d in self.decode_detailed(data)]
+
+    def decode_detailed(self, data: bytes) -> list[Decoded]:
+        out: list[Decoded] = []
+        try:
+            data = bytes(data)
+        except (TypeError, ValueError):
+            self.counters["bad_frame"] += 1
+            return out
+        self.counters["bytes_received"] += len(data)
+        rx = self._rx
+        rx.buf = bytearray()
+        rx.buf_index = 0
+        rx.expected_length = HEADER_LEN_V1 + 2
+        try:
+            msgs = rx.parse_buffer(data) or []
+        except Exception:  # pymavlink should not raise in robust mode; count, never propagate
+            self.counters["bad_frame"] += 1
+            msgs = []
+        leftover = rx.buf_len()
+        rx.buf = bytearray()
+        rx.buf_index = 0
+        rx.expected_length = HEADER_LEN_V1 + 2
+        if leftover > 0:
+            self.counters["truncated"] += 1
+        for m in msgs:
+            d = self._accept(m)
+            if d is not None:
+                out.append(d)
+        return out
+
+    def _accept(self, m: MavlinkMessage) -> Decoded | None:
+        if isinstance(m, _common.MAVLink_bad_data):
+            reason = str(getattr(m, "reason", ""))
+            if "prefix" in reason.lower():
+                self.counters["junk_bytes"] += len(getattr(m, "data", b"")) or 1
+            elif "crc" in reason.lower():
+                self.counters["bad_crc"] += 1
+            else:
+                self.counters["bad_frame"] += 1
+            return None
+        if isinstance(m, _common.MAVLink_unknown):
+            self.counters["unknown_id"] += 1
+            return None
+        frame = bytes(m.get_msgbuf())
+        signed = frame_is_signed(frame)
+        link_id = frame[-SIGNATURE_LEN] if signed else None
+        if self.signing_key is not None and not self._signature_ok(m, frame, signed):
+            return None
+        self.counters["frames_received"] += 1
+        return Decoded(m, signed, link_id)
+
+    def _signature_ok(self, m: MavlinkMessage, frame: bytes, signed: bool) -> bool:
+        if not signed:
+            if m.get_msgId() in self.accept_unsigned:
+                return True
+            self.counters["unsigned_rejected"] += 1
+            return False
+        digest = hashlib.sha256(self.signing_key + frame[:-6]).digest()[:6]
+        if digest != frame[-6:]:
+            self.counters["bad_signature"] += 1
+            return False
+        link_id = frame[-SIGNATURE_LEN]
+        tlow, thigh = struct.unpack("<IH", frame[-12:-6])
+        timestamp = tlow + (thigh << 32)
+        key = (link_id, m.get_srcSystem(), m.get_srcComponent())
+        last = self._streams.get(key)
+        own = self._tx.signing.timestamp
+        if last is not None and timestamp <= last:
+            self.counters["replayed"] += 1
+            return False
+        if last is None and own > NEW_STREAM_WINDOW_TICKS and (
+            timestamp + NEW_STREAM_WINDOW_TICKS < own
+        ):
+            self.counters["replayed"] += 1
+            return False
+        self._streams[key] = timestamp
+        self._tx.signing.timestamp = max(own, timestamp)
+        return True
+
+
+class FrameSplitter:
+    """Split a byte stream into whole MAVLink v1/v2 frames by their length fields (no CRC check).
+
+    Bytes before a start marker are skipped and counted in ``skipped_bytes``; a partial frame at
+    the end waits for more bytes."""
+
+    def __init__(self, max_buffer_bytes: int = 1 << 16) -> None:
+        self._buf = bytearray()
+        self.max_buffer_bytes = int(max_buffer_bytes)
+        self.skipped_bytes = 0
+        self.frames = 0
+
+    def feed(self, data: bytes) -> list[bytes]:
+        self._buf.extend(data)
+        out: list[bytes] = []
+        buf = self._buf
+        i = 0
+        n = len(buf)
+        while i < n:
+            b = buf[i]
+            if b != PROTOCOL_MARKER_V2 and b != PROTOCOL_MARKER_V1:
+                j = i + 1
+                while j < n and buf[j] != PROTOCOL_MARKER_V2 and buf[j] != PROTOCOL_MARKER_V1:
+                    j += 1
+                self.skipped_bytes += j - i
+                i = j
+                continue
+            if n - i < 3:
+                break
+            length = frame_length(buf[i : i + 3])
+            if length is None or n - i < length:
+                break
+            out.append(bytes(buf[i : i + length]))
+            self.frames += 1
+            i += length
+        del buf[:i]
+        if len(buf) > self.max_buffer_bytes:  # cannot happen with valid lengths; stay bounded
+            self.skipped_bytes += len(buf)
+            buf.clear()
+        return out
+
+    @property
+    def pending_bytes(self) -> int:
+        return len(self._buf)
+
+    def reset(self) -> None:
+        self._buf.clear()

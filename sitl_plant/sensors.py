@@ -1,0 +1,402 @@
+"""Sensors over the plant's ground truth: IMU, motion capture, motor speed, battery.
+
+Each sensor has its own rate and its own injected ``numpy.random.Generator``.  The caller
+builds a ``PlantSample`` once per physics step (``plant_sample``: ground truth, the specific
+force and the applied motor voltages) and hands it to every sensor's ``update``; a sensor
+returns a reading when one of its sample instants ``k / rate_hz`` has been reached, else
+``None``.  Ground truth stays available separately (``PlantSample.truth``).  Frames: NED earth,
+FRD body.
+
+* IMU: gyro = body rates + bias + white noise; accelerometer = specific force + bias + white
+  noise, where the specific force is the non-gravitational force per unit mass in body axes,
+  f = R^T (a_ned - g_ned): at rest, or hovering level, it reads (0, 0, -9.81) m/s^2.  Bias =
+  a constant vector + an optional random walk (density in units/sqrt(s)).
+* Motion capture (VICON-like): position and attitude with white noise.  The default position
+  noise, 3.8e-5 m per axis, is estimated from the seed's appendix D flight data
+  (``data/appendix_d_flight_sample.csv``, ~62 Hz: the first differences of x, y and height,
+  pooled, over sqrt 2, which removes the slow drift; tests/test_sensors.py re-estimates it);
+  the default attitude noise (1 mrad) is an assumption, the seed gives no figure.
+* Motor speed: the rotor speeds with white noise.
+* Battery: a 3S LiPo pack.  Open-circuit voltage per cell from state of charge (a typical LiPo
+  curve, 4.20 V full, 3.27 V empty), pack terminal voltage = n_cells * OCV(soc) - R_int * I,
+  I = sum of the motors' currents i = (V - k_e Omega) / R (the motors' electrical equation,
+  no regeneration), charge drawn integrated over the physics steps.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from links.frames import quat_multiply, quat_to_dcm, quat_to_euler, thesis_to_ned
+from sitl_plant.errors import PlantConfigError
+from sitl_plant.model import PlantModel, Truth
+from sitl_plant.params import VehicleParams
+
+# Motion-capture position noise estimated from appendix D (see the module docstring).
+APPENDIX_D_POSITION_SIGMA_M = 3.8e-5
+
+# A typical LiPo cell: open-circuit voltage against state of charge.
+LIPO_SOC = (0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
+LIPO_OCV_V = (3.27, 3.61, 3.69, 3.73, 3.77, 3.79, 3.82, 3.87, 3.92, 4.00, 4.10, 4.20)
+
+
+@dataclass(frozen=True)
+class PlantSample:
+    """What sensors read at one physics step: truth, specific force (FRD) and motor volts."""
+
+    t_s: float
+    truth: Truth
+    specific_force_frd_mps2: np.ndarray
+    volts: np.ndarray
+
+
+def specific_force_frd_mps2(model: PlantModel, params: VehicleParams, x, u, wind_ned_mps=None):
+    """(total non-gravitational force) / m in body FRD, from the model's derivative:
+    R^T (a_ned - g_ned)."""
+    xdot = model.derivative(0.0, x, u, params, wind_ned_mps)
+    sl = model.layout.slices.get("velocity_ned_mps")
+    if sl is not None:
+        a_ned = xdot[..., sl]
+    else:
+        a_ned = thesis_to_ned(xdot[..., model.layout["velocity_nwu_mps"]])
+    f_ned = a_ned - np.array([0.0, 0.0, params.gravity_mps2])
+    rot = quat_to_dcm(model.truth(x).quaternion)  # body -> NED
+    return np.einsum("...ji,...j->...i", rot, f_ned)
+
+
+def plant_sample(model: PlantModel, params: VehicleParams, x, u, t_s: float, wind_ned_mps=None):
+    """A ``PlantSample`` of state ``x`` under voltages ``u`` and wind at time ``t_s``."""
+    return PlantSample(
+        t_s=float(t_s),
+        truth=model.truth(x),
+        specific_force_frd_mps2=specific_force_frd_mps2(model, params, x, u, wind_ned_mps),
+        volts=np.asarray(u, dtype=float).copy(),
+    )
+
+
+@runtime_checkable
+class Sensor(Protocol):
+    """A sensor: ``update`` on every physics step, a reading when one is due."""
+
+    rate_hz: float
+
+    def update(self, sample: PlantSample): ...
+
+    def reset(self) -> None: ...
+
+
+class _RateGate:
+    """Sample instants k / rate_hz (k = 0, 1, ...): due at the first step at or after each."""
+
+    def __init__(self, rate_hz: float) -> None:
+        self.rate_hz = rate_hz
+        self._k = 0
+
+    def due(self, t_s: float) -> bool:
+        if t_s + 1e-9 < self._k / self.rate_hz:
+            return False
+        self._k = math.floor((t_s + 1e-9) * self.rate_hz) + 1
+        return True
+
+    def reset(self) -> None:
+        self._k = 0
+
+
+# ---- configs ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ImuConfig:
+    rate_hz: float = 1000.0
+    gyro_noise_rad_s: float = 0.005
+    gyro_bias_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gyro_bias_walk_rad_s_per_sqrt_s: float = 0.0
+    accel_noise_mps2: float = 0.05
+    accel_bias_mps2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    accel_bias_walk_mps2_per_sqrt_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class MocapConfig:
+    rate_hz: float = 100.0
+    position_noise_m: float = APPENDIX_D_POSITION_SIGMA_M
+    attitude_noise_rad: float = 1e-3
+
+
+@dataclass(frozen=True)
+class MotorSpeedConfig:
+    rate_hz: float = 1000.0
+    noise_rad_s: float = 0.5
+
+
+@dataclass(frozen=True)
+class BatteryConfig:
+    rate_hz: float = 10.0
+    n_cells: int = 3
+    capacity_mah: float = 2200.0
+    internal_resistance_ohm: float = 0.045
+    initial_charge_fraction: float = 1.0
+    voltage_noise_v: float = 0.0
+
+
+_VECTOR_FIELDS = {"gyro_bias_rad_s", "accel_bias_mps2"}
+_POSITIVE_FIELDS = {"rate_hz", "capacity_mah", "n_cells"}
+_FRACTION_FIELDS = {"initial_charge_fraction"}
+
+
+def config_from_dict(cls, d: dict | None, section: str):
+    """A sensor config dataclass from a mapping; bad fields raise ``PlantConfigError``."""
+    d = {} if d is None else d
+    if not isinstance(d, dict):
+        raise PlantConfigError(f"{section}: must be a mapping", section)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    kwargs = {}
+    for key, value in d.items():
+        if key not in fields:
+            raise PlantConfigError(f"{section}: unknown field {key!r}", key)
+        if key in _VECTOR_FIELDS:
+            if not isinstance(value, list | tuple) or len(value) != 3:
+                raise PlantConfigError(f"{section}: {key} must be a list of 3 numbers", key)
+            vals = [_num(v, section, key) for v in value]
+            kwargs[key] = tuple(vals)
+            continue
+        f = _num(value, section, key)
+        if key in _POSITIVE_FIELDS and f <= 0:
+            raise PlantConfigError(f"{section}: {key} must be > 0, got {f}", key)
+        if key not in _POSITIVE_FIELDS and f < 0:
+            raise PlantConfigError(f"{section}: {key} must be >= 0, got {f}", key)
+        if key in _FRACTION_FIELDS and f > 1:
+            raise PlantConfigError(f"{section}: {key} must be within 0..1, got {f}", key)
+        if key == "n_cells":
+            if f != int(f):
+                raise PlantConfigError(f"{section}: n_cells must be an integer", key)
+            f = int(f)
+        kwargs[key] = f
+    return cls(**kwargs)
+
+
+def _num(value, section: str, key: str) -> float:
+    if isinstance(value, bool):
+        raise PlantConfigError(f"{section}: {key} must be a number, got {value!r}", key)
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        raise PlantConfigError(f"{section}: {key} must be a number, got {value!r}", key) from None
+    if not math.isfinite(f):
+        raise PlantConfigError(f"{section}: {key} must be finite", key)
+    return f
+
+
+# ---- readings --------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ImuReading:
+    t_s: float
+    gyro_frd_rad_s: np.ndarray
+    accel_frd_mps2: np.ndarray
+
+
+@dataclass(frozen=True)
+class MocapReading:
+    t_s: float
+    position_ned_m: np.ndarray
+    quaternion: np.ndarray  # [w, x, y, z] body FRD -> NED
+    euler_rad: np.ndarray
+
+
+@dataclass(frozen=True)
+class MotorSpeedReading:
+    t_s: float
+    motor_speed_rad_s: np.ndarray
+
+
+@dataclass(frozen=True)
+class BatteryReading:
+    t_s: float
+    voltage_v: float
+    current_a: float
+    remaining_pct: float
+
+
+# ---- sensors ---------------------------------------------------------------------------------
+class _RandomWalk:
+    """A bias: constant + random walk of density ``walk`` per sqrt(s), advanced by elapsed time."""
+
+    def __init__(self, constant, walk: float, rng: np.random.Generator) -> None:
+        self._constant = np.asarray(constant, dtype=float)
+        self._walk = walk
+        self._rng = rng
+        self.value = self._constant.copy()
+        self._t = None
+
+    def advance(self, t_s: float) -> np.ndarray:
+        if self._walk > 0 and self._t is not None and t_s > self._t:
+            self.value = self.value + self._walk * math.sqrt(t_s - self._t) * self._rng.normal(
+                size=3
+            )
+        self._t = t_s
+        return self.value
+
+    def reset(self) -> None:
+        self.value = self._constant.copy()
+        self._t = None
+
+
+class _Seeded:
+    """Keeps the Generator's initial state so ``reset`` replays the same noise."""
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self._rng = rng
+        self._rng_state = rng.bit_generator.state
+
+    def _reset_rng(self) -> None:
+        self._rng.bit_generator.state = self._rng_state
+
+
+class Imu(_Seeded):
+    """Gyro and accelerometer in FRD."""
+
+    def __init__(self, config: ImuConfig, rng: np.random.Generator) -> None:
+        super().__init__(rng)
+        self.config = config
+        self.rate_hz = config.rate_hz
+        self._gate = _RateGate(config.rate_hz)
+        self._gyro_bias = _RandomWalk(
+            config.gyro_bias_rad_s, config.gyro_bias_walk_rad_s_per_sqrt_s, rng
+        )
+        self._accel_bias = _RandomWalk(
+            config.accel_bias_mps2, config.accel_bias_walk_mps2_per_sqrt_s, rng
+        )
+
+    def update(self, sample: PlantSample) -> ImuReading | None:
+        if not self._gate.due(sample.t_s):
+            return None
+        c = self.config
+        gb = self._gyro_bias.advance(sample.t_s)
+        ab = self._accel_bias.advance(sample.t_s)
+        gyro = sample.truth.rates_frd_rad_s + gb + c.gyro_noise_rad_s * self._rng.normal(size=3)
+        acc = sample.specific_force_frd_mps2 + ab + c.accel_noise_mps2 * self._rng.normal(size=3)
+        return ImuReading(sample.t_s, gyro, acc)
+
+    @property
+    def gyro_bias_rad_s(self) -> np.ndarray:
+        return self._gyro_bias.value.copy()
+
+    @property
+    def accel_bias_mps2(self) -> np.ndarray:
+        return self._accel_bias.value.copy()
+
+    def reset(self) -> None:
+        self._reset_rng()
+        self._gate.reset()
+        self._gyro_bias.reset()
+        self._accel_bias.reset()
+
+
+class Mocap(_Seeded):
+    """Motion capture: noisy position (NED) and attitude (a small random rotation)."""
+
+    def __init__(self, config: MocapConfig, rng: np.random.Generator) -> None:
+        super().__init__(rng)
+        self.config = config
+        self.rate_hz = config.rate_hz
+        self._gate = _RateGate(config.rate_hz)
+
+    def update(self, sample: PlantSample) -> MocapReading | None:
+        if not self._gate.due(sample.t_s):
+            return None
+        c = self.config
+        pos = sample.truth.position_ned_m + c.position_noise_m * self._rng.normal(size=3)
+        e = c.attitude_noise_rad * self._rng.normal(size=3)  # rotation vector, body axes
+        angle = float(np.linalg.norm(e))
+        if angle > 0:
+            dq = np.concatenate([[math.cos(angle / 2)], math.sin(angle / 2) * e / angle])
+        else:
+            dq = np.array([1.0, 0.0, 0.0, 0.0])
+        q = quat_multiply(sample.truth.quaternion, dq)
+        q = q / np.linalg.norm(q)
+        return MocapReading(sample.t_s, pos, q, quat_to_euler(q))
+
+    def reset(self) -> None:
+        self._reset_rng()
+        self._gate.reset()
+
+
+class MotorSpeedSensor(_Seeded):
+    def __init__(self, config: MotorSpeedConfig, rng: np.random.Generator) -> None:
+        super().__init__(rng)
+        self.config = config
+        self.rate_hz = config.rate_hz
+        self._gate = _RateGate(config.rate_hz)
+
+    def update(self, sample: PlantSample) -> MotorSpeedReading | None:
+        if not self._gate.due(sample.t_s):
+            return None
+        w = sample.truth.motor_speed_rad_s + self.config.noise_rad_s * self._rng.normal(size=4)
+        return MotorSpeedReading(sample.t_s, w)
+
+    def reset(self) -> None:
+        self._reset_rng()
+        self._gate.reset()
+
+
+def lipo_cell_ocv_v(soc) -> np.ndarray | float:
+    """Open-circuit voltage of one LiPo cell at state of charge ``soc`` (0..1)."""
+    return np.interp(np.clip(soc, 0.0, 1.0), LIPO_SOC, LIPO_OCV_V)
+
+
+def motor_currents_a(volts, motor_speed_rad_s, params: VehicleParams) -> np.ndarray:
+    """i = (V - k_e Omega) / R per motor, no regeneration (i >= 0)."""
+    v = np.clip(np.asarray(volts, dtype=float), 0.0, params.max_motor_voltage_v)
+    back_emf = params.motor_speed_constant_v_s_per_rad * np.asarray(motor_speed_rad_s, float)
+    return np.maximum((v - back_emf) / params.motor_resistance_ohm, 0.0)
+
+
+class Battery(_Seeded):
+    """A LiPo pack drained by the motors; integrates on every ``update``, reads at its rate."""
+
+    def __init__(self, config: BatteryConfig, params: VehicleParams,
+                 rng: np.random.Generator) -> None:
+        super().__init__(rng)
+        self.config = config
+        self.params = params
+        self.rate_hz = config.rate_hz
+        self._gate = _RateGate(config.rate_hz)
+        self.reset()
+
+    def reset(self) -> None:
+        self._reset_rng()
+        self._gate.reset()
+        self.drawn_mah = (1.0 - self.config.initial_charge_fraction) * self.config.capacity_mah
+        self.current_a = 0.0
+        self._t = None
+
+    @property
+    def state_of_charge(self) -> float:
+        return max(0.0, 1.0 - self.drawn_mah / self.config.capacity_mah)
+
+    @property
+    def open_circuit_voltage_v(self) -> float:
+        return float(self.config.n_cells * lipo_cell_ocv_v(self.state_of_charge))
+
+    @property
+    def voltage_v(self) -> float:
+        """Terminal voltage under the present load."""
+        return self.open_circuit_voltage_v - self.config.internal_resistance_ohm * self.current_a
+
+    def update(self, sample: PlantSample) -> BatteryReading | None:
+        if self._t is not None and sample.t_s > self._t:
+            # the current of the step that just ended (held over it)
+            self.drawn_mah += self.current_a * (sample.t_s - self._t) / 3.6
+        self._t = sample.t_s
+        self.current_a = float(
+            motor_currents_a(sample.volts, sample.truth.motor_speed_rad_s, self.params).sum()
+        )
+        if not self._gate.due(sample.t_s):
+            return None
+        v = self.voltage_v
+        if self.config.voltage_noise_v > 0:
+            v += self.config.voltage_noise_v * float(self._rng.normal())
+        return BatteryReading(sample.t_s, v, self.current_a, 100.0 * self.state_of_charge)

@@ -1,0 +1,110 @@
+"""Run a ``Vehicle`` against transports, paced by a clock.
+
+``run_vehicle`` is the loop of ``gcs sitl``: every ``poll_period_s`` (deadline-scheduled,
+``next = start + k * period``) it reads every transport, hands the frames to the vehicle, steps
+the vehicle up to the clock's time and sends what the vehicle produced to every transport.
+With a ``RealTimeClock`` that is real time; with a ``SimClock`` it runs as fast as it can.
+``VehicleThread`` runs the same loop on a thread (for in-process real-time tests).
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Callable, Sequence
+from typing import Protocol
+
+from links.clock import Clock
+from sitl_plant.vehicle import Vehicle
+
+log = logging.getLogger(__name__)
+
+
+class FrameTransport(Protocol):
+    def send(self, frame: bytes) -> None: ...
+
+    def receive(self) -> list[bytes]: ...
+
+    def close(self) -> None: ...
+
+
+def pump(vehicle: Vehicle, transports: Sequence[FrameTransport], t_s: float) -> int:
+    """One exchange: inbound frames -> vehicle, step to ``t_s``, outbound frames -> all
+    transports.  Returns the number of frames sent.  Transport errors are logged, not raised."""
+    for tr in transports:
+        try:
+            frames = tr.receive()
+        except Exception:
+            log.warning("receive failed on %r", tr, exc_info=True)
+            continue
+        for f in frames:
+            vehicle.handle_frame(f)
+    vehicle.step_until(t_s)
+    out = vehicle.outgoing()
+    for tr in transports:
+        for f in out:
+            try:
+                tr.send(f)
+            except Exception:
+                log.debug("send failed on %r", tr, exc_info=True)
+    return len(out)
+
+
+def run_vehicle(
+    vehicle: Vehicle,
+    transports: Sequence[FrameTransport],
+    clock: Clock,
+    duration_s: float | None = None,
+    should_stop: Callable[[], bool] = lambda: False,
+    poll_period_s: float = 0.004,
+) -> float:
+    """Run until ``duration_s`` of clock time has passed or ``should_stop()``; returns the
+    vehicle's time at the end."""
+    start = clock.now()
+    t0_vehicle = vehicle.t_s
+    k = 0
+    while not should_stop():
+        now = clock.now() - start
+        if duration_s is not None and now >= duration_s:
+            break
+        pump(vehicle, transports, t0_vehicle + now)
+        k += 1
+        nxt = start + k * poll_period_s
+        if clock.now() > nxt + 0.5:  # far behind (suspended?): re-anchor instead of bursting
+            start = clock.now() - k * poll_period_s
+            nxt = start + k * poll_period_s
+        clock.sleep_until(nxt)
+    return vehicle.t_s
+
+
+class VehicleThread:
+    """``run_vehicle`` on a daemon thread; a context manager that stops and joins on exit."""
+
+    def __init__(self, vehicle: Vehicle, transports: Sequence[FrameTransport], clock: Clock,
+                 poll_period_s: float = 0.004) -> None:
+        self.vehicle = vehicle
+        self.transports = list(transports)
+        self.clock = clock
+        self.poll_period_s = poll_period_s
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="sitl-vehicle", daemon=True)
+        self.error: BaseException | None = None
+
+    def _run(self) -> None:
+        try:
+            run_vehicle(self.vehicle, self.transports, self.clock, None, self._stop.is_set,
+                        self.poll_period_s)
+        except BaseException as exc:  # reported to the owner through .error
+            self.error = exc
+            log.exception("vehicle thread failed")
+
+    def __enter__(self) -> VehicleThread:
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
