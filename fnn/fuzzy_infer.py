@@ -51,12 +51,13 @@ class FuzzyAdjuster:
         object.__setattr__(self, "_singletons", np.asarray(self.out_terms.centres)[idx])
         object.__setattr__(self, "_out_mf", {})
 
-    def _output_sets(self, n_points: int) -> tuple[np.ndarray, np.ndarray]:
-        """Sampled output universe and the output terms on it (cached per n_points)."""
+    def _output_sets(self, n_points: int) -> tuple[np.ndarray, ...]:
+        """Sampled output universe, the output terms on it and the centroid's weights (cached
+        per n_points)."""
         got = self._out_mf.get(n_points)
         if got is None:
             x = self.out_terms.universe(n_points)
-            got = (x, memberships(self.out_terms, x))
+            got = (x, memberships(self.out_terms, x), *_centroid_weights(x))
             self._out_mf[n_points] = got
         return got
 
@@ -80,9 +81,12 @@ class FuzzyAdjuster:
         firing = np.minimum(mu_d[:, :, None], mu_e[:, None, :]).reshape(len(mu_e), -1)
         # activation of each output term: max over the rules that conclude it
         act = np.where(self._onehot[None], firing[:, :, None], 0.0).max(axis=1)
-        x, out_mf = self._output_sets(n_points)
+        x, out_mf, w_area, w_moment = self._output_sets(n_points)
         agg = np.minimum(act[:, None, :], out_mf[None, :, :]).max(axis=2)  # (N, P)
-        return _centroid(x, agg).reshape(shape)
+        area = agg @ w_area
+        safe = np.where(area > 0.0, area, 1.0)
+        crisp = np.where(area > 0.0, (agg @ w_moment) / safe, 0.5 * (x[0] + x[-1]))
+        return crisp.reshape(shape)
 
     # ---- Sugeno (product / singletons) ----------------------------------------------------
     def sugeno(self, e, e_dot) -> np.ndarray:
@@ -124,16 +128,19 @@ def skfuzzy_compute(sim, e: float, e_dot: float) -> float:
     return float(sim.output["adjustment"])
 
 
-def _centroid(x: np.ndarray, mf: np.ndarray) -> np.ndarray:
-    """Exact centroid of the piecewise-linear set through (x, mf[n]) for every row n."""
+def _centroid_weights(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Weights ``w_area, w_moment`` with ``area = mf @ w_area`` and ``moment = mf @ w_moment``
+    for the piecewise-linear set through (x, mf): the exact centroid is their ratio (the
+    formula of ``skfuzzy.defuzz.centroid``, which is linear in the samples)."""
     x1, x2 = x[:-1], x[1:]
-    y1, y2 = mf[:, :-1], mf[:, 1:]
     dx = x2 - x1
-    area = 0.5 * dx * (y1 + y2)
-    moment = dx / 6.0 * ((2.0 * x1 + x2) * y1 + (x1 + 2.0 * x2) * y2)
-    total = area.sum(axis=1)
-    safe = np.where(total > 0.0, total, 1.0)
-    return np.where(total > 0.0, moment.sum(axis=1) / safe, 0.5 * (x[0] + x[-1]))
+    w_area = np.zeros_like(x)
+    w_moment = np.zeros_like(x)
+    w_area[:-1] += 0.5 * dx
+    w_area[1:] += 0.5 * dx
+    w_moment[:-1] += dx / 6.0 * (2.0 * x1 + x2)
+    w_moment[1:] += dx / 6.0 * (x1 + 2.0 * x2)
+    return w_area, w_moment
 
 
 def write_skfuzzy_golden(path, n_grid: int = 25, n_points: int = 201) -> None:

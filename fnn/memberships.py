@@ -58,7 +58,9 @@ class TermSet:
     def __post_init__(self) -> None:
         n = len(self.names)
         if not (self.hi > self.lo):
-            raise MembershipError(f"{self.name}: universe needs hi > lo, got [{self.lo}, {self.hi}]")
+            raise MembershipError(
+                f"{self.name}: universe needs hi > lo, got [{self.lo}, {self.hi}]"
+            )
         if n < 2 or not (len(self.kinds) == len(self.centres) == len(self.sigmas) == n):
             raise MembershipError(f"{self.name}: names, kinds, centres and sigmas differ in length")
         if any(s <= 0 for s in self.sigmas):
@@ -82,7 +84,9 @@ class TermSet:
         try:
             return self.names.index(term)
         except ValueError:
-            raise MembershipError(f"{self.name}: no term {term!r} (terms: {', '.join(self.names)})")
+            raise MembershipError(
+                f"{self.name}: no term {term!r} (terms: {', '.join(self.names)})"
+            ) from None
 
     def universe(self, n_points: int = 201) -> np.ndarray:
         """The sampled universe used by Mamdani defuzzification and by skfuzzy."""

@@ -56,7 +56,7 @@ def _term_index(terms: tuple[str, ...], term: str, what: str) -> int:
     try:
         return terms.index(term)
     except ValueError:
-        raise RuleTableError(f"no {what} term {term!r} (terms: {', '.join(terms)})")
+        raise RuleTableError(f"no {what} term {term!r} (terms: {', '.join(terms)})") from None
 
 
 def _universe(data: dict, key: str, source: str) -> tuple[float, float]:
@@ -66,7 +66,7 @@ def _universe(data: dict, key: str, source: str) -> tuple[float, float]:
     try:
         lo, hi = float(value[0]), float(value[1])
     except (TypeError, ValueError):
-        raise RuleTableError(f"{source}: {key} must hold two numbers, got {value!r}")
+        raise RuleTableError(f"{source}: {key} must hold two numbers, got {value!r}") from None
     if not hi > lo:
         raise RuleTableError(f"{source}: {key} needs hi > lo, got {value!r}")
     return lo, hi
@@ -123,7 +123,8 @@ def rule_table_from_dict(data: dict, source: str = "<dict>") -> RuleTable:
         got = result.lookup(e_term, e_dot_term)
         if got != want:
             raise RuleTableError(
-                f"{source}: cell (e={e_term}, e_dot={e_dot_term}) is {got}, but the seed says {want}"
+                f"{source}: cell (e={e_term}, e_dot={e_dot_term}) is {got}, "
+                f"but the seed says {want}"
             )
     return result
 
@@ -136,5 +137,5 @@ def load_rule_table(path: str | Path | None = None) -> RuleTable:
     try:
         data = yaml.safe_load(p.read_text())
     except yaml.YAMLError as exc:
-        raise RuleTableError(f"{p}: not valid YAML ({exc})".replace("\n", " "))
+        raise RuleTableError(f"{p}: not valid YAML ({exc})".replace("\n", " ")) from None
     return rule_table_from_dict(data, source=str(p))

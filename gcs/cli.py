@@ -12,7 +12,7 @@ import sys
 
 import typer
 
-from gcs import cmd_bench, cmd_link, cmd_monitor, cmd_plant, cmd_report, cmd_sitl
+from gcs import cmd_bench, cmd_fly, cmd_link, cmd_monitor, cmd_plant, cmd_report, cmd_sitl
 from gcs import errors as gcs_errors
 
 app = typer.Typer(
@@ -24,6 +24,7 @@ app = typer.Typer(
 )
 app.add_typer(cmd_plant.app, name="plant")
 app.add_typer(cmd_bench.app, name="bench")
+app.command("fly")(cmd_fly.fly_command)
 app.command("link")(cmd_link.link)
 app.command("report")(cmd_report.report)
 app.command("sitl")(cmd_sitl.sitl)
@@ -47,6 +48,9 @@ def main(argv: list[str] | None = None) -> int:
     except gcs_errors.BAD_INPUT_ERRORS as exc:
         print(f"gcs: error: {exc}", file=sys.stderr)
         return 2
+    except gcs_errors.GcsError as exc:
+        print(f"gcs: error: {exc}", file=sys.stderr)
+        return 1
     except typer.Exit as exc:
         return exc.exit_code
     except typer.Abort:

@@ -129,7 +129,47 @@ def make_controller(name: str, model, params: VehicleParams, mode: str,
                         "fnn-static")
 
 
-def _wind_for(mission: Mission, seed: int, opts: FlyOptions):
+class MissionWind:
+    """The mission's wind as the simulation applies it.
+
+    The scheduled part (steady vector and its events) counts time from the start of the first
+    leg, which only the flight knows: until ``set_time_origin`` is called the steady vector
+    alone blows.  Gusts arrive with the wind: they start at the first event (or at the origin
+    when there is none).  The gust draws come from the mission's gust ``seed`` combined with
+    the run's seed, so ``--seed`` varies the gust realisation too."""
+
+    def __init__(self, cfg: dict, run_seed: int) -> None:
+        from sitl_plant.wind import (
+            ScheduledWind,
+            gust_config_from_dict,
+            make_gust,
+            scheduled_config_from_dict,
+        )
+
+        sched_cfg = {k: v for k, v in cfg.items() if k != "gust"}
+        self.scheduled = ScheduledWind(scheduled_config_from_dict(sched_cfg))
+        self.scheduled.set_time_origin(math.inf)
+        self.gust = None
+        self._gust_delay_s = min((e["at_s"] for e in cfg.get("events", [])), default=0.0)
+        self._gust_start_s = math.inf
+        if cfg.get("gust") is not None:
+            gcfg = gust_config_from_dict(cfg["gust"])
+            gust_seed = gcfg.seed if gcfg.seed is not None else 0
+            rng = np.random.default_rng(np.random.SeedSequence([int(gust_seed), int(run_seed)]))
+            self.gust = make_gust(replace(gcfg, seed=None), rng)
+
+    def set_time_origin(self, t_s: float) -> None:
+        self.scheduled.set_time_origin(t_s)
+        self._gust_start_s = t_s + self._gust_delay_s
+
+    def velocity_ned_mps(self, t_s: float) -> np.ndarray:
+        w = self.scheduled.velocity_ned_mps(t_s)
+        if self.gust is not None and t_s >= self._gust_start_s:
+            w = w + self.gust.velocity_ned_mps(t_s - self._gust_start_s)
+        return w
+
+
+def _wind_for(mission: Mission, seed: int, opts: FlyOptions) -> MissionWind:
     from sitl_plant.wind import wind_from_config
 
     cfg = mission.wind_config()
@@ -137,9 +177,8 @@ def _wind_for(mission: Mission, seed: int, opts: FlyOptions):
         cfg = dict(cfg)
         cfg["steady_ned_mps"] = list(np.asarray(cfg.get("steady_ned_mps", [0, 0, 0]), float)
                                      + np.asarray(opts.extra_wind_ned_mps, float))
-    gust_seed = (cfg.get("gust") or {}).get("seed", 0)
-    rng = np.random.default_rng(np.random.SeedSequence([int(gust_seed), int(seed), 1]))
-    return wind_from_config(cfg, rng)
+    wind_from_config(cfg, np.random.default_rng(0))  # validates every field, names the bad one
+    return MissionWind(cfg, seed)
 
 
 class _World:

@@ -213,7 +213,9 @@ class TelemetryPublisher:
     (default: ``Role.PUBLISHER``, listening on ``tcp/127.0.0.1:7447``), closed on ``close()``.
     ``clock`` paces the link counters (``link_period_s``) and stamps mission payloads.
     ``start=False`` leaves the sending thread unstarted (``start()`` later).
-    ``raw_frames``: also publish each message's frame on ``mavlink/out``."""
+    ``raw_frames``: also publish each message's frame on ``mavlink/out``.
+    ``coalesce_s``: once woken, the thread waits this long before sending, so that a loop's
+    burst of ``publish_*`` calls is not interleaved with JSON encoding (telemetry latency +2 ms)."""
 
     def __init__(
         self,
@@ -224,6 +226,7 @@ class TelemetryPublisher:
         queue_size: int = 4096,
         link_period_s: float = 1.0,
         raw_frames: bool = True,
+        coalesce_s: float = 0.002,
         start: bool = True,
     ) -> None:
         self._owns_session = session is None
@@ -244,7 +247,11 @@ class TelemetryPublisher:
         self._idle = threading.Condition()
         self._busy = False
         self._stop = False
+        self._closing = threading.Event()
+        self.coalesce_s = float(coalesce_s)
+        self._abort = False
         self._closed = False
+        self.discarded = 0
         self.published = 0
         self.errors = 0
         self._thread: threading.Thread | None = None
@@ -271,11 +278,17 @@ class TelemetryPublisher:
             return
         self._closed = True
         self._stop = True
+        self._closing.set()
         self.queue.wake()
         if self._thread is not None:
             self._thread.join(timeout_s)
             if self._thread.is_alive():
-                log.warning("telemetry thread did not stop within %.1f s", timeout_s)
+                # still sending a backlog: discard the rest, then wait for the item in hand
+                # (undeclaring a publisher the thread is using is not allowed)
+                self._abort = True
+                self._thread.join()
+                log.warning("telemetry: %d queued items discarded at close (not sent within "
+                            "%.1f s)", self.discarded, timeout_s)
         with self._decl_lock:
             entities = [*self._publishers.values(), *self._queryables.values(),
                         *self._tokens.values()]
@@ -292,10 +305,12 @@ class TelemetryPublisher:
 
     @property
     def stats(self) -> dict[str, int]:
-        """Queue and send counters: enqueued, dropped, published, errors, queued, high_water."""
+        """Counters: enqueued, dropped (queue full), published (puts), errors, queued,
+        high_water (queue), discarded (still queued when ``close`` gave up)."""
         q = self.queue
         return {"enqueued": q.put_count, "dropped": q.dropped, "published": self.published,
-                "errors": self.errors, "queued": len(q), "high_water": q.high_water}
+                "errors": self.errors, "queued": len(q), "high_water": q.high_water,
+                "discarded": self.discarded}
 
     def flush(self, timeout_s: float = 2.0) -> bool:
         """Wait until everything queued so far has been sent (True) or ``timeout_s`` passes."""
@@ -463,10 +478,18 @@ class TelemetryPublisher:
 
     def _run(self) -> None:
         while True:
-            self.queue.wait(0.5)
+            woke = self.queue.wait(0.5)
+            if woke and self.coalesce_s > 0 and not self._stop:
+                # let the loop finish its burst of publish_* calls (and, usually, go to sleep)
+                # before taking the GIL for the encoding; close() cuts this short
+                self._closing.wait(self.coalesce_s)
             with self._idle:
                 self._busy = True
-            for item in self.queue.drain():
+            batch = self.queue.drain()
+            for i, item in enumerate(batch):
+                if self._abort:
+                    self.discarded += len(batch) - i + len(self.queue.drain())
+                    break
                 try:
                     self._send(item)
                 except Exception as exc:  # a bad item must not kill the thread; count it
@@ -476,7 +499,7 @@ class TelemetryPublisher:
             with self._idle:
                 self._busy = False
                 self._idle.notify_all()
-            if self._stop and len(self.queue) == 0:
+            if self._abort or (self._stop and len(self.queue) == 0):
                 return
 
 
@@ -647,3 +670,39 @@ def format_live_line(state_payload: Mapping | None, link_payload: Mapping | None
         short = {"uplink": "up", "downlink": "dn", "link": "link"}
         parts.append("loss " + " ".join(f"{short[k]} {100 * v:.1f}%" for k, v in loss.items()))
     return "  ".join(parts)
+
+
+# ---- benchmark -------------------------------------------------------------------------------
+def bench_enqueue(n: int = 20_000, *, start_worker: bool = True) -> dict[str, float]:
+    """Per-call cost (µs: median, p99) of ``publish_message`` and ``publish_state`` on a
+    publisher listening on a free loopback port, with its sending thread running (so the cost
+    includes contention for the GIL) or not.  For ``gcs bench``; not a test."""
+    import time
+
+    import numpy as np
+
+    from links.zenoh_session import free_loopback_endpoint
+    from sitl_plant.control_types import StateEstimate
+
+    tx, rx = mav.MavlinkCodec(1, 1), mav.MavlinkCodec(255, 190)
+    (msg,) = rx.decode(tx.pack("ATTITUDE", time_boot_ms=1, roll=0.1, pitch=0.2, yaw=0.3,
+                               rollspeed=0.0, pitchspeed=0.0, yawspeed=0.0))
+    vec = np.array([1.0, 2.0, 3.0])
+
+    est = StateEstimate(t_s=1.0, position_ned_m=vec, velocity_ned_mps=vec, euler_rad=vec,
+                        rates_frd_rad_s=vec)
+    out: dict[str, float] = {}
+    opts = ZenohOptions(role=Role.PUBLISHER, listen=(free_loopback_endpoint(),))
+    with TelemetryPublisher(options=opts, queue_size=max(1024, n), start=start_worker) as tp:
+        for name, call in (("publish_message", lambda: tp.publish_message(msg)),
+                           ("publish_state", lambda: tp.publish_state(1, est))):
+            samples = np.empty(n)
+            perf = time.perf_counter
+            for i in range(n):
+                t0 = perf()
+                call()
+                samples[i] = perf() - t0
+            out[f"{name}_median_us"] = float(np.median(samples) * 1e6)
+            out[f"{name}_p99_us"] = float(np.percentile(samples, 99) * 1e6)
+        out["dropped"] = float(tp.stats["dropped"])
+    return out

@@ -19,6 +19,7 @@ from fnn.pid import (
     OnboardPid,
     PidConfigError,
     PidController,
+    PositionLoop,
     _margins,
     load_pid_config,
     loop_margins,
@@ -320,17 +321,18 @@ def test_that_saturations_hold_and_the_integrators_stay_bounded_when_flying_flat
 
 
 def test_that_a_target_underground_does_not_wind_up_the_climb():
-    """Sitting on the ground with a target below it for 6 s, then asked for 1 m: the vertical
-    integrator is clamped, so the climb does not overshoot by much."""
+    """Sitting on the ground with a target below it, thrust saturated at its minimum: the
+    vertical integrator stays where it was; asked for 1 m afterwards it climbs cleanly."""
 
     def target(t):
-        return PositionTarget(position_ned_m=np.array([0.0, 0.0, 0.5 if t < 6.0 else -1.0]))
+        return PositionTarget(position_ned_m=np.array([0.0, 0.0, 0.5 if t < 4.0 else -1.0]))
 
-    log, onboard, _ = fly(target, 13.0, "onboard")
-    before = log.t_s < 6.0
-    assert np.abs(log.position_ned_m[before, 2]).max() < 1e-6  # stayed on the ground
-    integral = onboard.velocity.integral_mps2
-    after = log.t_s >= 6.0
+    log, onboard, _ = fly(target, 4.0, "onboard")
+    assert np.abs(log.position_ned_m[:, 2]).max() < 1e-6  # stayed on the ground
+    limit = CONFIG.onboard.velocity.max_integral_vertical_mps2
+    assert abs(onboard.velocity.integral_mps2[2]) < 0.01 * limit
+    log, _, _ = fly(target, 11.0, "onboard")
+    after = log.t_s >= 4.0
     assert log.position_ned_m[after, 2].min() > -1.15
     assert abs(log.position_ned_m[-1, 2] + 1.0) < 0.03
 
@@ -350,3 +352,10 @@ def test_that_attitude_and_motor_targets_are_tracked_on_board():
     assert math.degrees(plant.truth().euler_rad[0]) == pytest.approx(10.0, abs=0.3)
     volts = pid.update(1.0, _estimate(1.0, plant.truth()), MotorTarget(np.array([1, 2, 3, 20.0])))
     np.testing.assert_allclose(volts, [1, 2, 3, MAX_VOLTS])
+
+
+def test_that_a_velocity_only_target_is_capped_at_18_mps_and_the_climb_limits():
+    loop = PositionLoop(CONFIG.onboard.position)
+    demand = loop.update(np.zeros(3), PositionTarget(velocity_ned_mps=np.array([30.0, 40.0, -9.0])))
+    np.testing.assert_allclose(demand[:2], [18.0 * 0.6, 18.0 * 0.8])
+    assert demand[2] == -CONFIG.onboard.position.max_climb_mps

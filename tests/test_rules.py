@@ -133,3 +133,16 @@ def test_that_both_inferences_give_the_seed_cell_at_its_corner_and_clip_outside(
     assert float(ADJ.sugeno(-1.0, 3.0)) == pytest.approx(ADJ.out_terms.centres[3], abs=0.02)
     assert ADJ.mamdani(-5.0, 9.0) == pytest.approx(m, abs=1e-12)
     assert ADJ.sugeno(np.zeros((2, 3)), 0.0).shape == (2, 3)
+
+
+def test_that_the_vectorised_centroid_is_skfuzzys_centroid():
+    import skfuzzy as fuzz
+
+    from fnn.fuzzy_infer import _centroid_weights
+
+    rng = np.random.default_rng(3)
+    x = np.sort(rng.uniform(0, 1, 57))  # uneven spacing too
+    w_area, w_moment = _centroid_weights(x)
+    for _ in range(5):
+        mf = np.clip(rng.normal(0.3, 0.4, len(x)), 0, 1)
+        assert (mf @ w_moment) / (mf @ w_area) == pytest.approx(fuzz.centroid(x, mf), abs=1e-12)

@@ -1,0 +1,126 @@
+"""``gcs fly MISSION``: fly a scripted mission (embedded SITL + link, or an external vehicle)."""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import typer
+
+from gcs.errors import BadInputError
+from gcs.fly import FlyOptions, fly
+
+log = logging.getLogger(__name__)
+
+
+def _telemetry(enabled: bool, clock_realtime: bool, zenoh_config, zenoh_connect, zenoh_listen):
+    """A zenoh publisher with the safe defaults, or None (logged) when it cannot open."""
+    if not enabled:
+        return None
+    from gcs.telemetry import TelemetryPublisher
+    from links.zenoh_session import Role, ZenohConfigError, ZenohOptions
+
+    options = ZenohOptions.from_cli(Role.PUBLISHER, config_file=zenoh_config,
+                                    connect=zenoh_connect, listen=zenoh_listen)
+    try:
+        return TelemetryPublisher(options=options)
+    except ZenohConfigError as exc:
+        if zenoh_config or zenoh_connect or zenoh_listen:
+            raise  # the user asked for this session: bad input
+        log.warning("zenoh telemetry off: %s", exc)
+        return None
+
+
+def fly_command(
+    mission: str = typer.Argument(..., help="a mission file or a name in configs/missions/"),
+    controller: str = typer.Option("pid", "--controller", help="pid, fnn or fnn-static"),
+    mode: str = typer.Option("offboard-motors", "--mode",
+                             help="offboard-motors or offboard-attitude"),
+    plant: str = typer.Option("full", "--plant", help="full or thesis"),
+    link: str | None = typer.Option(None, "--link", help="link profile (default: the mission's)"),
+    lockstep: bool = typer.Option(True, "--lockstep/--realtime",
+                                  help="simulated time (default) or the wall clock"),
+    seed: int = typer.Option(0, "--seed"),
+    connect: str | None = typer.Option(None, "--connect",
+                                       help="fly an external vehicle at this MAVLink URL"),
+    out: Path | None = typer.Option(None, "--out", help="run directory (default runs/...)"),
+    as_json: bool = typer.Option(False, "--json", help="last line of stdout: the metrics"),
+    quiet: bool = typer.Option(False, "--quiet", help="no progress bar"),
+    predict: bool = typer.Option(True, "--predict/--no-predict",
+                                 help="forward-predict the estimate by the link latency"),
+    latency_ms: float | None = typer.Option(None, "--latency-ms",
+                                            help="override the round-trip link latency"),
+    sensor_noise: bool = typer.Option(True, "--sensor-noise/--no-sensor-noise"),
+    controller_file: Path | None = typer.Option(None, "--controller-file"),
+    save_adapted: Path | None = typer.Option(None, "--save-adapted"),
+    zenoh: bool = typer.Option(True, "--zenoh/--no-zenoh", help="publish telemetry on zenoh"),
+    zenoh_config: Path | None = typer.Option(None, "--zenoh-config"),
+    zenoh_connect: list[str] | None = typer.Option(None, "--zenoh-connect"),
+    zenoh_listen: list[str] | None = typer.Option(None, "--zenoh-listen"),
+) -> None:
+    """Fly MISSION and print its metrics (with --json, one JSON object on the last line)."""
+    if controller_file is not None and not controller_file.is_file():
+        raise BadInputError(f"--controller-file: no such file {controller_file}")
+    if connect is not None and not lockstep:
+        pass  # --connect is always real time
+    telemetry = _telemetry(zenoh, not lockstep or connect is not None, zenoh_config,
+                           zenoh_connect, zenoh_listen)
+    progress = None
+    try:
+        on_tick = None
+        if not quiet and not as_json:
+            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+            progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(),
+                                TextColumn("{task.fields[phase]}"), TimeRemainingColumn())
+            progress.start()
+            task = progress.add_task(mission, total=1.0, phase="")
+
+            def on_tick(station, t_s):
+                if station.ticks % 25 == 0:
+                    progress.update(task, completed=t_s / station.mission.duration_s,
+                                    phase=station.phase.name)
+
+        opts = FlyOptions(
+            mission=mission, controller=controller, mode=mode, plant=plant, link=link,
+            lockstep=lockstep and connect is None, seed=seed, connect=connect, out_dir=out,
+            predict=predict, latency_ms=latency_ms, sensor_noise=sensor_noise,
+            controller_file=controller_file, save_adapted=save_adapted, telemetry=telemetry,
+            on_tick=on_tick,
+        )
+        result = fly(opts)
+    finally:
+        if progress is not None:
+            progress.stop()
+        if telemetry is not None:
+            telemetry.close()
+    m = result.metrics
+    if as_json:
+        print(json.dumps(m, default=_json_default))
+        return
+    from rich.console import Console
+
+    c = Console()
+    status = "[green]completed[/]" if m["completed"] else "[yellow]not completed[/]"
+    if m["crashed"]:
+        status = "[red]crashed[/]"
+    c.print(f"{m['mission']}: {status} ({m['controller']}, {m['mode']}, {m['plant']}, "
+            f"{m['link_profile']}, seed {m['seed']})")
+    for key in ("arrival_error_m", "arrival_time_s", "cross_track_rms_m", "cross_track_max_m",
+                "altitude_rms_m", "altitude_max_dev_m", "speed_rms_error_mps", "max_tilt_deg",
+                "sim_time_s", "wall_time_s", "realtime_factor", "failsafe_events"):
+        v = m.get(key)
+        c.print(f"  {key:22s} {v:.4f}" if isinstance(v, float) else f"  {key:22s} {v}")
+    if result.out_dir is not None:
+        c.print(f"  records in {result.out_dir}")
+
+
+def _json_default(o):
+    import numpy as np
+
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
