@@ -48,16 +48,22 @@ class FuzzyAdjuster:
         idx = self.table.out_index.ravel()  # rule r = j * 7 + i (row e_dot j, column e i)
         n_out = len(self.out_terms.names)
         object.__setattr__(self, "_onehot", idx[:, None] == np.arange(n_out)[None, :])
+        # rules grouped by their output term, for one maximum.reduceat per call
+        counts = np.bincount(idx, minlength=n_out)
+        object.__setattr__(self, "_by_output", np.argsort(idx, kind="stable"))
+        object.__setattr__(self, "_group_starts", np.concatenate([[0], np.cumsum(counts)[:-1]]))
+        object.__setattr__(self, "_every_output_used", bool((counts > 0).all()))
         object.__setattr__(self, "_singletons", np.asarray(self.out_terms.centres)[idx])
         object.__setattr__(self, "_out_mf", {})
 
     def _output_sets(self, n_points: int) -> tuple[np.ndarray, ...]:
-        """Sampled output universe, the output terms on it and the centroid's weights (cached
-        per n_points)."""
+        """Sampled output universe, the output terms on it (K, P) and the centroid's weights
+        (cached per n_points)."""
         got = self._out_mf.get(n_points)
         if got is None:
             x = self.out_terms.universe(n_points)
-            got = (x, memberships(self.out_terms, x), *_centroid_weights(x))
+            got = (x, np.ascontiguousarray(memberships(self.out_terms, x).T),
+                   *_centroid_weights(x))
             self._out_mf[n_points] = got
         return got
 
@@ -80,9 +86,12 @@ class FuzzyAdjuster:
         # firing[n, j * 7 + i] = min(mu_e_dot[j], mu_e[i])
         firing = np.minimum(mu_d[:, :, None], mu_e[:, None, :]).reshape(len(mu_e), -1)
         # activation of each output term: max over the rules that conclude it
-        act = np.where(self._onehot[None], firing[:, :, None], 0.0).max(axis=1)
-        x, out_mf, w_area, w_moment = self._output_sets(n_points)
-        agg = np.minimum(act[:, None, :], out_mf[None, :, :]).max(axis=2)  # (N, P)
+        if self._every_output_used:
+            act = np.maximum.reduceat(firing[:, self._by_output], self._group_starts, axis=1)
+        else:
+            act = np.where(self._onehot[None], firing[:, :, None], 0.0).max(axis=1)
+        x, out_mf_t, w_area, w_moment = self._output_sets(n_points)
+        agg = np.minimum(act[:, :, None], out_mf_t[None, :, :]).max(axis=1)  # (N, P)
         area = agg @ w_area
         safe = np.where(area > 0.0, area, 1.0)
         crisp = np.where(area > 0.0, (agg @ w_moment) / safe, 0.5 * (x[0] + x[-1]))
@@ -96,8 +105,11 @@ class FuzzyAdjuster:
         return ((w @ self._singletons) / w.sum(axis=1)).reshape(shape)
 
     # ---- scikit-fuzzy reference -----------------------------------------------------------
-    def skfuzzy_simulation(self, n_points: int = 201):
-        """The same Mamdani system through ``skfuzzy.control`` (slow: ~20 ms per compute())."""
+    def skfuzzy_simulation(self, n_points: int = 201, cache: bool = True):
+        """The same Mamdani system through ``skfuzzy.control`` (slow: ~20 ms per compute()).
+
+        ``cache`` is skfuzzy's own option (default True): compute() returns a stored result
+        for inputs seen before; with False it is about twice as slow again, measured here."""
         from skfuzzy import control as ctrl
 
         from fnn.memberships import skfuzzy_memberships
@@ -117,7 +129,7 @@ class FuzzyAdjuster:
         rules = [
             ctrl.Rule(e[a] & e_dot[b], out[c]) for a, b, c in self.table.rules()
         ]
-        return ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules))
+        return ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules), cache=cache)
 
 
 def skfuzzy_compute(sim, e: float, e_dot: float) -> float:

@@ -335,11 +335,14 @@ class VelocityLoop:
         return (self.gains.drag_feedforward * 0.5 * p.air_density_kg_m3 / p.mass_kg) * area \
             * np.abs(v) * v
 
-    def update(self, dt_s, velocity_ned_mps, velocity_demand_ned_mps, yaw_rad) -> ThrustDemand:
+    def update(self, dt_s, velocity_ned_mps, velocity_demand_ned_mps, yaw_rad,
+               acceleration_ff_ned_mps2=None) -> ThrustDemand:
         g, p = self.gains, self.params
         err = np.asarray(velocity_demand_ned_mps, dtype=float) - np.asarray(velocity_ned_mps)
         kp = np.array([g.kp_horizontal_1_s, g.kp_horizontal_1_s, g.kp_vertical_1_s])
         acc = kp * err + self.integral_mps2 + self._drag_feedforward(velocity_demand_ned_mps)
+        if acceleration_ff_ned_mps2 is not None:
+            acc = acc + np.asarray(acceleration_ff_ned_mps2, dtype=float)
         m = p.mass_kg
         f_up_raw = m * (p.gravity_mps2 - acc[2])
         f_up = min(max(f_up_raw, g.min_thrust_fraction_of_weight * p.weight_n),
@@ -534,7 +537,8 @@ class OnboardPid:
                                      target.body_rates_frd_rad_s)
         v_dem = self.position.update(estimate.position_ned_m, target)
         self.last_velocity_demand = v_dem
-        demand = self.velocity.update(dt, estimate.velocity_ned_mps, v_dem, target.yaw_rad)
+        demand = self.velocity.update(dt, estimate.velocity_ned_mps, v_dem, target.yaw_rad,
+                                      target.acceleration_ned_mps2)
         self.last_attitude_demand = AttitudeTarget(
             quaternion=demand.quaternion,
             thrust_norm=thrust_norm_from_newtons(demand.thrust_n, self.params),
@@ -586,7 +590,8 @@ class PidController:
         dt = self.clock.dt(t_s)
         v_dem = self.position.update(estimate.position_ned_m, target)
         self.last_velocity_demand = v_dem
-        demand = self.velocity.update(dt, estimate.velocity_ned_mps, v_dem, target.yaw_rad)
+        demand = self.velocity.update(dt, estimate.velocity_ned_mps, v_dem, target.yaw_rad,
+                                      target.acceleration_ned_mps2)
         att = AttitudeTarget(
             quaternion=demand.quaternion,
             thrust_norm=thrust_norm_from_newtons(demand.thrust_n, self.params),

@@ -2,7 +2,9 @@
 path (Mamdani and Sugeno) and through scikit-fuzzy's control API, measured side by side in one
 process.  Each figure is the median of per-call timings (``perf_counter`` measures the benchmark
 only; it is not a simulation clock).  The inputs cycle through a fixed set of points drawn from a
-seeded Generator, the same for every method.
+seeded Generator, the same for every method, and no point is timed twice: skfuzzy's simulation
+keeps its default result cache (``cache=True``), which returns stored results for repeated
+inputs -- cycling through a few points would time cache hits, not inference.
 
 The fuzzy-neural hierarchy's 50 Hz step (position + attitude controllers) is to be added under
 ``"hierarchy"`` once the controller exists (see docs/BENCHMARKS.md, ## FNN).
@@ -19,10 +21,10 @@ from fnn.fuzzy_infer import FuzzyAdjuster, skfuzzy_compute
 
 
 def _per_call_us(fn, points, calls: int) -> dict:
-    fn(*points[0])  # warm-up
+    fn(*points[-1])  # warm-up (a point not timed)
     times = []
     for k in range(calls):
-        e, d = points[k % len(points)]
+        e, d = points[k]
         t0 = time.perf_counter()
         fn(e, d)
         times.append((time.perf_counter() - t0) * 1e6)
@@ -35,7 +37,8 @@ def bench_fnn(calls: int = 2000, skfuzzy_calls: int = 100, n_points: int = 201,
               seed: int = 0) -> dict:
     adj = FuzzyAdjuster.from_table()
     rng = np.random.default_rng(seed)
-    points = list(zip(rng.uniform(-1, 1, 64), rng.uniform(-3, 3, 64), strict=True))
+    n = max(calls, skfuzzy_calls) + 1
+    points = list(zip(rng.uniform(-1, 1, n), rng.uniform(-3, 3, n), strict=True))
     sim = adj.skfuzzy_simulation(n_points=n_points)
     import warnings
 

@@ -12,8 +12,20 @@ import sys
 
 import typer
 
-from gcs import cmd_bench, cmd_fly, cmd_link, cmd_monitor, cmd_plant, cmd_report, cmd_sitl
+from fnn.pid import PidConfigError
+from gcs import (
+    cmd_bench,
+    cmd_fly,
+    cmd_link,
+    cmd_monitor,
+    cmd_plant,
+    cmd_report,
+    cmd_sitl,
+    cmd_vehicle,
+)
 from gcs import errors as gcs_errors
+
+gcs_errors.register_bad_input(PidConfigError)
 
 app = typer.Typer(
     name="gcs",
@@ -26,6 +38,8 @@ app.add_typer(cmd_plant.app, name="plant")
 app.add_typer(cmd_bench.app, name="bench")
 app.command("fly")(cmd_fly.fly_command)
 app.command("link")(cmd_link.link)
+app.command("status")(cmd_vehicle.status)
+app.add_typer(cmd_vehicle.params_app, name="params")
 app.command("report")(cmd_report.report)
 app.command("sitl")(cmd_sitl.sitl)
 app.command("monitor")(cmd_monitor.monitor)
@@ -33,11 +47,18 @@ app.command("zenoh-router")(cmd_monitor.zenoh_router)
 
 
 @app.command("demo")
-def demo() -> None:
-    """The seed's open-loop experiments on both models (the full demo arrives with the GCS)."""
-    from rich.console import Console
+def demo(
+    out: str = typer.Option("runs/demo", "--out", help="where the runs and report.md go"),
+    controller: str | None = typer.Option(None, "--controller",
+                                          help="default: the best available"),
+    quiet: bool = typer.Option(False, "--quiet"),
+) -> None:
+    """Fly the seed's seven chapter 8 missions on the embedded SITL and write a report."""
+    from pathlib import Path
 
-    Console().print(cmd_plant.experiments_table())
+    from gcs.demo import run_demo
+
+    run_demo(Path(out), controller, quiet)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -31,6 +31,7 @@ from links.zenoh_session import DEFAULT_ENDPOINT, Role, ZenohOptions, open_sessi
 
 DEFAULT_KEYS = ("fnn-gcs/**", "mavlink/*/*/*")
 ALIVE_KEY = "fnn-gcs/*/alive"
+_SHORT = {"uplink": "up", "downlink": "dn"}
 
 
 # ---- the model behind the live view (pure; fed with receive times) ----------------------------
@@ -107,6 +108,7 @@ def render(model: MonitorModel, now_s: float):
     """The live view: a table of vehicles and one of message rates."""
     from rich.console import Group
     from rich.table import Table
+    from rich.text import Text
 
     vt = Table(title="vehicles", expand=False)
     for col in ("sys", "alive", "phase", "t s", "pos NED m", "att rpy deg", "speed m/s",
@@ -121,7 +123,7 @@ def render(model: MonitorModel, now_s: float):
         loss = link_loss(v.link)
         counters = (v.link or {}).get("counters") or {}
         link_txt = " ".join(
-            f"{d[:2]} {c.get('delivered', '-')}/{c.get('sent', '-')}"
+            f"{_SHORT.get(d, d)} {c.get('delivered', '-')}/{c.get('sent', '-')}"
             for d, c in counters.items() if isinstance(c, dict) and "sent" in c
         ) or "-"
         t = s.get("t_s")
@@ -135,7 +137,7 @@ def render(model: MonitorModel, now_s: float):
             _fmt_vec(s.get("euler_deg"), "{:+.1f}"),
             f"{speed:.2f}" if isinstance(speed, int | float) else "-",
             _fmt_vec(s.get("wind_ned_mps"), "{:+.1f}"),
-            " ".join(f"{k[:2]} {100 * f:.1f}%" for k, f in loss.items()) or "-",
+            " ".join(f"{_SHORT.get(k, k)} {100 * f:.1f}%" for k, f in loss.items()) or "-",
             link_txt,
         )
     rt = Table(title=f"messages/s ({model.window_s:g} s window)", expand=False)
@@ -143,8 +145,8 @@ def render(model: MonitorModel, now_s: float):
         rt.add_column(col)
     for (sysid, compid, name), hz in sorted(model.rates_hz(now_s).items()):
         rt.add_row(str(sysid), str(compid), name, f"{hz:.1f}")
-    lines = [format_live_line(v.state, v.link) for _, v in sorted(model.vehicles.items())
-             if v.state]
+    lines = [Text(format_live_line(v.state, v.link)) for _, v in sorted(model.vehicles.items())
+             if v.state]  # Text: "[phase]" is not rich markup
     return Group(vt, rt, *lines)
 
 

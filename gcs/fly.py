@@ -296,9 +296,10 @@ def fly(opts: FlyOptions) -> FlightResult:
     estimator = StateEstimator(EstimatorConfig(predict=opts.predict, uplink_delay_s=uplink_delay))
     out_dir = None
     if opts.write_records:
-        out_dir = Path(opts.out_dir) if opts.out_dir else default_run_dir(mission.name, time.time())
+        out_dir = (Path(opts.out_dir) if opts.out_dir
+                   else default_run_dir(mission.name, RealTimeClock().wall_time_s()))
         out_dir.mkdir(parents=True, exist_ok=True)
-    epoch = LOCKSTEP_EPOCH_S if opts.lockstep else time.time()
+    epoch = LOCKSTEP_EPOCH_S if opts.lockstep else RealTimeClock().wall_time_s()
     tlog = TlogWriter(out_dir / TLOG_NAME, lambda: epoch + clock.now()) if out_dir else None
     telemetry = opts.telemetry
 
@@ -415,8 +416,8 @@ def _flight_log(rows: list[dict], station: GroundStation, params: VehicleParams)
 
 
 def _plots(out_dir: Path, flog: FlightLog, mission: Mission) -> None:
-    try:
-        from gcs.plots import plot_flight
-    except ImportError:
-        return
-    plot_flight(flog, mission, out_dir)
+    """The chapter 8 plots, from the records on disk (they carry the set-points)."""
+    from gcs.plots import plot_flight
+    from gcs.records import read_timeseries
+
+    plot_flight(read_timeseries(out_dir, mission.ground_down_m), mission, out_dir)

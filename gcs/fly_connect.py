@@ -50,7 +50,8 @@ def fly_connected(mission: Mission, opts):
     estimator = StateEstimator(EstimatorConfig(predict=opts.predict))
     out_dir = None
     if opts.write_records:
-        out_dir = Path(opts.out_dir) if opts.out_dir else default_run_dir(mission.name, time.time())
+        out_dir = (Path(opts.out_dir) if opts.out_dir
+                   else default_run_dir(mission.name, clock.wall_time_s()))
         out_dir.mkdir(parents=True, exist_ok=True)
     tlog = TlogWriter(out_dir / TLOG_NAME, clock.wall_time_s) if out_dir else None
     telemetry = opts.telemetry

@@ -23,7 +23,8 @@ field                      shape   meaning
 Definitions (``docs/MISSIONS.md`` repeats them):
 
 * *arrival*: the first sample at or after ``first_leg_start_s`` within ``tolerance_m`` (3-D) of
-  the last waypoint; ``arrival_time_s`` counts from ``first_leg_start_s`` (None if never).
+  the last waypoint (on the last leg, when there are several); ``arrival_time_s`` counts from
+  ``first_leg_start_s`` (None if never).
 * ``completed``: some run of consecutive samples within tolerance of the last waypoint lasts at
   least its ``hold_s`` (its *hold*).
 * ``arrival_error_m``: 3-D distance to the last waypoint at the end of that hold; when not
@@ -212,7 +213,8 @@ def compute_metrics(log: FlightLog, mission: Mission) -> FlightMetrics:
     t = np.asarray(log.t_s, float)
     pos = np.asarray(log.truth_position_ned_m, float)
     vel = np.asarray(log.truth_velocity_ned_mps, float)
-    phase = np.asarray(log.phase).astype(np.int64)
+    phase = np.asarray(log.phase)
+    phase = phases_from(phase) if phase.dtype.kind in "USO" else phase.astype(np.int64)
     leg_idx = np.asarray(log.leg_index).astype(np.int64)
     legs = mission.legs()
     last = mission.last_waypoint
@@ -230,6 +232,8 @@ def compute_metrics(log: FlightLog, mission: Mission) -> FlightMetrics:
     after = t >= t0 - eps_s if started else np.zeros(len(t), bool)
     dist = np.linalg.norm(pos - goal, axis=1) if len(t) else np.zeros(0)
     inside = (dist <= last.tolerance_m) & after
+    if len(legs) > 1 and (leg_idx >= 0).any():
+        inside &= leg_idx >= len(legs) - 1      # passing the last point on an earlier leg
 
     arrival_i = int(np.argmax(inside)) if inside.any() else None
     arrival_time_s = float(t[arrival_i] - t0) if arrival_i is not None else None

@@ -2,7 +2,9 @@
 
 ``flight.png`` has the four panels of figures 8-2, 8-5, …: (a) vehicle and wind speeds,
 (b) roll and pitch angles, (c) north (x) and (d) east (y) displacement against the planned path.
-``motors.png`` shows the four rotor speeds (figures 8-3, 8-6, …).  Time is seconds from the
+``motors.png`` shows the four rotor speeds (figures 8-3, 8-6, …), over the whole flight and
+zoomed from the first leg on, where the differences between motors 1 and 3 (pitch) and 2 and
+4 (roll) are a few rad/s.  Time is seconds from the
 start of the first leg (negative during take-off and hover), like the seed's flight time.
 
 The planned path is the recorded set-point (``sp_north_m`` …) when the log has one, and the
@@ -64,7 +66,9 @@ def plot_flight(log: FlightLog, mission: Mission, out_dir: str | Path,
     pos = np.asarray(log.truth_position_ned_m, float)
     plan, plan_label = _planned(log, mission, t)
 
-    fig, axes = plt.subplots(2, 2, figsize=(12, 8), constrained_layout=True)
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8))
+    # fixed margins: constrained_layout costs more than the drawing
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.07, top=0.92, wspace=0.2, hspace=0.32)
     (ax_a, ax_b), (ax_c, ax_d) = axes
     ax_a.plot(t, speed, label="quad-rotor speed", color="tab:blue")
     if log.wind_ned_mps is not None:
@@ -101,18 +105,31 @@ def plot_flight(log: FlightLog, mission: Mission, out_dir: str | Path,
     fig.savefig(flight, dpi=100)
     plt.close(fig)
 
-    fig, ax = plt.subplots(figsize=(10, 4.5), constrained_layout=True)
-    if log.motor_speed_rad_s is not None:
+    fig, (ax, zoom) = plt.subplots(2, 1, figsize=(10, 7.5))
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.07, top=0.95, hspace=0.3)
+    styles = ("-", "--", "-.", ":")
+    names = ("1 front", "2 left", "3 rear", "4 right")
+    if log.motor_speed_rad_s is not None and len(t):
         w = np.asarray(log.motor_speed_rad_s, float)
-        for i, name in enumerate(("1 front", "2 left", "3 rear", "4 right")):
-            ax.plot(t, w[:, i], label=f"motor {name}")
+        legs = t >= 0.0
+        for i, name in enumerate(names):
+            ax.plot(t, w[:, i], ls=styles[i], label=f"motor {name}")
+            zoom.plot(t[legs], w[legs, i], ls=styles[i], label=f"motor {name}")
+        if legs.any():
+            lo, hi = np.nanmin(w[legs]), np.nanmax(w[legs])
+            pad = max(0.5, 0.1 * (hi - lo))
+            zoom.set_ylim(lo - pad, hi + pad)
     else:
-        ax.text(0.5, 0.5, "no motor speeds recorded", ha="center", transform=ax.transAxes)
+        for a in (ax, zoom):
+            a.text(0.5, 0.5, "no motor speeds recorded", ha="center", transform=a.transAxes)
     ax.set(title=f"Speeds of the four motors — {title}", xlabel="time from first leg, s",
            ylabel="rotor speed, rad/s")
-    ax.grid(True, alpha=0.3)
-    ax.axvline(0.0, color="k", lw=0.6, alpha=0.5)
-    ax.legend(loc="best", fontsize=8)
+    zoom.set(title="from the first leg on (zoomed)", xlabel="time from first leg, s",
+             ylabel="rotor speed, rad/s")
+    for a in (ax, zoom):
+        a.grid(True, alpha=0.3)
+        a.axvline(0.0, color="k", lw=0.6, alpha=0.5)
+        a.legend(loc="best", fontsize=8)
     motors = out_dir / MOTORS_PNG
     fig.savefig(motors, dpi=100)
     plt.close(fig)

@@ -13,7 +13,9 @@ A run directory (``--out DIR``; default ``runs/<mission>-<YYYYmmdd-HHMMSS>/``) h
 
 :class:`RecordWriter` takes rows as dicts.  A vector may be given under its group name (e.g.
 ``"truth_position_ned_m": [n, e, d]``) and is spread over the group's columns; scalars pass
-through under their own names (link counters, anything else).  ``phase`` may be a
+through under their own names (link counters, anything else).  Unless the columns are declared
+up front, a column first seen in a later row widens the file (earlier rows get empty cells).
+Any other vector ``key`` becomes columns ``key_0``, ``key_1``, ….  ``phase`` may be a
 :class:`gcs.metrics.Phase` or its name and is written as the name.
 """
 
@@ -24,6 +26,7 @@ import io
 import json
 import logging
 import math
+import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -136,6 +139,7 @@ class RecordWriter:
         self._flush_period_s = float(flush_period_s)
         self._parquet = parquet
         self._columns: tuple[str, ...] | None = tuple(columns) if columns is not None else None
+        self._declared = columns is not None
         self._file: TextIO | None = None
         self._writer: Any = None
         self._last_flush_s = 0.0
@@ -184,6 +188,9 @@ class RecordWriter:
                 if vec.shape != (len(cols),):
                     raise RecordError(f"{key}: expected {len(cols)} values, got {vec.size}")
                 flat.update(zip(cols, vec.tolist(), strict=True))
+            elif isinstance(value, np.ndarray | list | tuple):
+                vec = np.asarray(value).ravel()
+                flat.update((f"{key}_{i}", v) for i, v in enumerate(vec.tolist()))
             else:
                 flat[key] = value
         return flat
@@ -201,11 +208,33 @@ class RecordWriter:
             self._writer.writerow(self._columns)
         unknown = [k for k in flat if k not in self._columns]
         if unknown:
-            raise RecordError(f"{self.csv_path}: unknown column(s) {unknown} "
-                              f"(the column set is fixed by the first row)")
+            if self._declared:
+                raise RecordError(f"{self.csv_path}: unknown column(s) {unknown} "
+                                  f"(not among the declared columns)")
+            self._add_columns(unknown)
         self._writer.writerow([_format(flat.get(c)) for c in self._columns])
         self.rows += 1
         self.flush_if_due()
+
+    def _add_columns(self, names: list[str]) -> None:
+        """A column first seen after the first row: rewrite the file with a wider header
+        (older rows get empty cells).  Rare: a value that appears once the link is up."""
+        assert self._file is not None and self._columns is not None
+        self._file.close()
+        old_cols = self._columns
+        self._columns = old_cols + tuple(names)
+        text = self.csv_path.read_text(encoding="utf-8")
+        body = text.split("\n", 1)[1] if "\n" in text else ""
+        pad = "," * len(names)
+        tmp = self.csv_path.with_suffix(".csv.tmp")
+        with open(tmp, "w", newline="", encoding="utf-8") as f:
+            csv.writer(f, lineterminator="\n").writerow(self._columns)
+            for line in body.splitlines():
+                f.write(line + pad + "\n")
+        os.replace(tmp, self.csv_path)
+        self._file = open(self.csv_path, "a", newline="", encoding="utf-8")  # noqa: SIM115
+        self._writer = csv.writer(self._file, lineterminator="\n")
+        log.debug("%s: columns %s added after row %d", self.csv_path, names, self.rows)
 
     def flush_if_due(self) -> None:
         now = self._now()

@@ -52,6 +52,9 @@ class StationConfig:
     target_component: int = 1
     land_at_end: bool = True
     takeoff_tolerance_m: float = 0.15
+    #: the acceleration feed-forward is read this far ahead on the reference, so the tilt it
+    #: asks for arrives in time through the attitude loop's lag and the link (see docs/PID.md)
+    feedforward_lead_s: float = 0.3
 
 
 class GroundStation:
@@ -101,6 +104,7 @@ class GroundStation:
         self._arm_requested = False
         self.setpoint_position_ned_m = np.asarray(mission.start_ned_m, float)
         self.setpoint_velocity_ned_mps = np.zeros(3)
+        self.setpoint_acceleration_ned_mps2 = np.zeros(3)
         self.last_command: np.ndarray | AttitudeTarget | None = None
         self.last_estimate = None
 
@@ -198,8 +202,7 @@ class GroundStation:
         self.last_estimate = est
         pos = est.position_ned_m
         if self.phase == Phase.ARM:
-            self.setpoint_position_ned_m = np.asarray(m.start_ned_m, float).copy()
-            self.setpoint_velocity_ned_mps = np.zeros(3)
+            self._hold(np.asarray(m.start_ned_m, float))
             if now_s >= self._next_command_s:
                 self._next_command_s = now_s + COMMAND_RETRY_S
                 if not self.armed:
@@ -264,10 +267,14 @@ class GroundStation:
         self._profile = None
         self.setpoint_position_ned_m = np.asarray(point, float).copy()
         self.setpoint_velocity_ned_mps = np.zeros(3)
+        self.setpoint_acceleration_ned_mps2 = np.zeros(3)
 
     def _follow(self, now_s: float) -> None:
-        p, v = self._profile.reference(now_s - self._phase_t0)
+        tau = now_s - self._phase_t0
+        p, v, _ = self._profile.reference(tau)
+        _, _, a = self._profile.reference(tau + self.config.feedforward_lead_s)
         self.setpoint_position_ned_m, self.setpoint_velocity_ned_mps = p, v
+        self.setpoint_acceleration_ned_mps2 = a
 
     def _start_leg(self, index: int, now_s: float) -> None:
         self.leg_index = index
@@ -289,7 +296,8 @@ class GroundStation:
     def _control(self, out: list[bytes], now_s: float, est) -> None:
         target = PositionTarget(self.setpoint_position_ned_m.copy(),
                                 self.setpoint_velocity_ned_mps.copy(),
-                                math.radians(self.mission.yaw_deg))
+                                math.radians(self.mission.yaw_deg),
+                                self.setpoint_acceleration_ned_mps2.copy())
         cmd = self.controller.update(now_s, est, target)
         self.last_command = cmd
         c = self.config

@@ -229,6 +229,9 @@ class TelemetryPublisher:
         coalesce_s: float = 0.002,
         start: bool = True,
     ) -> None:
+        if queue_size < 1 or not link_period_s > 0 or not coalesce_s >= 0:
+            raise ValueError(f"need queue_size >= 1, link_period_s > 0, coalesce_s >= 0; got "
+                             f"{queue_size}, {link_period_s}, {coalesce_s}")
         self._owns_session = session is None
         self.session = (
             open_session_raw(options or ZenohOptions(role=Role.PUBLISHER))

@@ -1,9 +1,14 @@
 """Reference trajectories along a mission's straight legs (``gcs.mission.Leg``).
 
-Each leg is flown with a trapezoidal speed profile: accelerate at ``accel_mps2`` to the leg's
-``speed_mps``, cruise, and decelerate to stop on the waypoint.  The reference gives the position
-and velocity the controller tracks (a moving set-point with velocity feed-forward), so the
-vehicle stays on the planned straight line the metrics measure against.
+Each leg is flown with a smooth speed profile: the speed ramps up to the leg's ``speed_mps``
+over ``t_ramp = speed / accel_mps2`` with a sin² acceleration pulse (zero jerk at both ends,
+peak acceleration 2 x ``accel_mps2``), cruises, and ramps down the same way to stop on the
+waypoint.  A step in demanded acceleration would ask for a step in tilt, which a loop closed
+across the radio link cannot follow; the smooth pulse keeps the demanded attitude reachable.
+The reference gives the position, velocity and acceleration the controller tracks (a moving
+set-point with feed-forward), so the vehicle stays on the planned straight line the metrics
+measure against.  The distance covered by a ramp is ``speed * t_ramp / 2``, as for a
+constant-acceleration ramp, so mission timing is unchanged by the shape.
 """
 
 from __future__ import annotations
@@ -16,9 +21,21 @@ import numpy as np
 from gcs.mission import Leg
 
 
+def _ramp(t: float, t_ramp: float, v: float) -> tuple[float, float, float]:
+    """Distance, speed and acceleration ``t`` into a sin² ramp from 0 to ``v``."""
+    if t_ramp <= 0:
+        return 0.0, v, 0.0
+    a_peak = 2.0 * v / t_ramp
+    w = 2.0 * math.pi / t_ramp
+    acc = a_peak * math.sin(math.pi * t / t_ramp) ** 2
+    vel = a_peak * (t / 2.0 - math.sin(w * t) / (2.0 * w))
+    dist = a_peak * (t * t / 4.0 + (math.cos(w * t) - 1.0) / (2.0 * w * w))
+    return dist, vel, acc
+
+
 @dataclass(frozen=True)
 class LegProfile:
-    """A trapezoidal speed profile over one leg."""
+    """A smooth speed profile over one leg."""
 
     leg: Leg
     accel_mps2: float
@@ -30,7 +47,7 @@ class LegProfile:
         return d / n if n > 0 else np.zeros(3)
 
     def _shape(self) -> tuple[float, float, float]:
-        """(peak speed, ramp time, cruise time); a triangle if the leg is too short to cruise."""
+        """(peak speed, ramp time, cruise time); no cruise if the leg is too short."""
         v, a, length = self.leg.speed_mps, self.accel_mps2, self.leg.length_m
         if v * v / a > length:
             v = math.sqrt(a * length)
@@ -43,21 +60,23 @@ class LegProfile:
         _, t_ramp, t_cruise = self._shape()
         return 2 * t_ramp + t_cruise
 
-    def reference(self, tau_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """Position and velocity (NED) ``tau_s`` seconds after the leg starts."""
+    def reference(self, tau_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position, velocity and acceleration (NED) ``tau_s`` seconds after the leg starts."""
         v, t_ramp, t_cruise = self._shape()
-        a = self.accel_mps2
-        tau = min(max(tau_s, 0.0), 2 * t_ramp + t_cruise)
+        end = 2 * t_ramp + t_cruise
+        tau = min(max(tau_s, 0.0), end)
+        length = self.leg.length_m
         if tau < t_ramp:
-            s, sd = 0.5 * a * tau * tau, a * tau
+            s, sd, sdd = _ramp(tau, t_ramp, v)
         elif tau < t_ramp + t_cruise:
-            s, sd = 0.5 * v * t_ramp + v * (tau - t_ramp), v
+            s, sd, sdd = 0.5 * v * t_ramp + v * (tau - t_ramp), v, 0.0
         else:
-            r = 2 * t_ramp + t_cruise - tau
-            s, sd = self.leg.length_m - 0.5 * a * r * r, a * r
-        s = min(s, self.leg.length_m)
+            ds, dv, da = _ramp(end - tau, t_ramp, v)
+            s, sd, sdd = length - ds, dv, -da
+        s = min(max(s, 0.0), length)
         start = np.asarray(self.leg.start_ned_m, float)
-        return start + self.direction * s, self.direction * sd
+        d = self.direction
+        return start + d * s, d * sd, d * sdd
 
 
 def vertical_leg(start_ned_m, end_ned_m, speed_mps: float) -> Leg:

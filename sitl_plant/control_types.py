@@ -36,6 +36,8 @@ class PositionTarget:
     position_ned_m: np.ndarray | None = None
     velocity_ned_mps: np.ndarray = _vec(3)
     yaw_rad: float = 0.0
+    #: feed-forward acceleration of the reference trajectory (None: none)
+    acceleration_ned_mps2: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

@@ -9,8 +9,10 @@ rates_frd_rad_s, motor_speed_rad_s`` (17).  Inputs: four motor voltages (1 front
 * Thrust: the seed's static curve through rotor speed, F(Omega) = k_V V_ss(Omega)^2 with
   V_ss(Omega) = (R D / k_q) Omega^2 + k_e Omega (Table 6-1's Simulink column), or, with
   ``thrust_law: kf-omega2``, F = k_F Omega^2 matched at hover.  Axial inflow (momentum theory at
-  constant power): F = F0 (1 - V_c / (3 v_h)), V_c the air's speed down through the disc
-  relative to the rotor (climb, or a downward wind), v_h = sqrt(F0 / (2 rho A)).
+  constant power): F = F0 (1 - V_c / (3 v_h)), V_c the vertical air-relative speed (a climb,
+  or a downward wind) projected on the thrust axis, v_h = sqrt(F0 / (2 rho A)).  The edgewise
+  flow of forward flight is left out: axial momentum theory would read a tilted disc's
+  forward speed as a climb and take thrust away, where a real rotor gains translational lift.
 * Torques: roll l (F2 - F4), pitch l (F1 - F3) from the rotor positions; yaw from the rotors'
   reaction torques s_i (D Omega_i^2 + J Omega_dot_i), s_i = +1 for a rotor turning
   counter-clockwise seen from above (1 and 3, as in the seed), whose reaction turns the body
@@ -77,11 +79,9 @@ class FullModel:
         wind = np.zeros(3) if wind_ned_mps is None else np.asarray(wind_ned_mps, dtype=float)
         rel = vel - wind
         f0 = rotor_thrust_n(omega, p)
-        if p.axial_inflow:
-            rel_body = np.einsum("...ji,...j->...i", rot, rel)
-            f = f0 * inflow_factor(f0, -rel_body[..., 2], p)
-        else:
-            f = f0
+        # inflow: the vertical air-relative speed projected on the thrust axis (a climb or a
+        # downward wind); forward flight's edgewise flow is left out (see the docstring)
+        f = f0 * inflow_factor(f0, -rot[..., 2, 2] * rel[..., 2], p) if p.axial_inflow else f0
         thrust = f.sum(axis=-1)
         # Force in NED: thrust along body -z, gravity, drag.
         acc = -rot[..., :, 2] * (thrust / p.mass_kg)[..., None]

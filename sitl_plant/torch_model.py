@@ -85,8 +85,9 @@ class TorchFullModel:
         rel = vel - wind
         f0 = self.rotor_thrust_n(omega)
         if p.axial_inflow:
-            climb = -(zcol * rel).sum(dim=-1)
-            vh = torch.sqrt(torch.clamp(f0, min=1e-9) / (2.0 * p.air_density_kg_m3 * p.disc_area_m2))
+            climb = -r22 * rel[..., 2]  # vertical air-relative speed along the thrust axis
+            rho2a = 2.0 * p.air_density_kg_m3 * p.disc_area_m2
+            vh = torch.sqrt(torch.clamp(f0, min=1e-9) / rho2a)
             f = f0 * torch.clamp(1.0 - climb[..., None] / (3.0 * vh), 0.0, 2.0)
         else:
             f = f0

@@ -260,6 +260,7 @@ class Vehicle:
         # telemetry schedule
         self._next_due: dict[str, float] = {}
         self._next_heartbeat = 0.0
+        self._update_stream_rates()
         self._rebuild_wind()
 
     # ---- public time interface ---------------------------------------------------------------
@@ -317,15 +318,15 @@ class Vehicle:
         self._telemetry(self.t_s)
 
     def _estimate(self, t: float) -> StateEstimate:
-        tr = self._truth
+        tr = self._truth  # fresh arrays every tick (Plant.truth builds them)
         return StateEstimate(
             t_s=t,
-            position_ned_m=np.array(tr.position_ned_m, dtype=float),
-            velocity_ned_mps=np.array(tr.velocity_ned_mps, dtype=float),
-            quaternion=np.array(tr.quaternion, dtype=float),
-            euler_rad=np.array(tr.euler_rad, dtype=float),
-            rates_frd_rad_s=np.array(tr.rates_frd_rad_s, dtype=float),
-            motor_speed_rad_s=np.array(tr.motor_speed_rad_s, dtype=float),
+            position_ned_m=tr.position_ned_m,
+            velocity_ned_mps=tr.velocity_ned_mps,
+            quaternion=tr.quaternion,
+            euler_rad=tr.euler_rad,
+            rates_frd_rad_s=tr.rates_frd_rad_s,
+            motor_speed_rad_s=tr.motor_speed_rad_s,
         )
 
     def _active_target(self, t: float) -> Target | None:
@@ -369,23 +370,22 @@ class Vehicle:
 
     def _sample_sensors(self) -> None:
         tr = self._truth
-        g = self.plant.params.gravity_mps2
-        acc_ned = (np.asarray(tr.velocity_ned_mps) - self._prev_vel) / self.tick_s
-        self._prev_vel = np.array(tr.velocity_ned_mps, dtype=float)
-        rot = _quat_to_rot(np.asarray(tr.quaternion, dtype=float))
-        f_frd = rot.T @ (acc_ned - np.array([0.0, 0.0, g]))
-        gyro = np.array(tr.rates_frd_rad_s, dtype=float)
+        p = self.plant.params
+        vel = tr.velocity_ned_mps
+        acc_ned = (vel - self._prev_vel) / self.tick_s
+        acc_ned[2] -= p.gravity_mps2
+        self._prev_vel = vel
+        f_frd = _quat_to_rot(tr.quaternion).T @ acc_ned
+        gyro = tr.rates_frd_rad_s
         if self.config.accel_noise_mps2 > 0:
             f_frd = f_frd + self.rng.normal(0.0, self.config.accel_noise_mps2, 3)
         if self.config.gyro_noise_rad_s > 0:
             gyro = gyro + self.rng.normal(0.0, self.config.gyro_noise_rad_s, 3)
         self.accel_frd_mps2, self.gyro_frd_rad_s = f_frd, gyro
         # battery: power drawn by the motors, I_m = (V - k_e Omega) / R, at the pack voltage
-        p = self.plant.params
-        omega = np.asarray(tr.motor_speed_rad_s, dtype=float)
-        i_motor = np.maximum(0.0, (self.volts - p.motor_speed_constant_v_s_per_rad * omega)
-                             / p.motor_resistance_ohm)
-        self.battery_current_a = float(np.sum(self.volts * i_motor) / p.max_motor_voltage_v)
+        i_motor = np.maximum(0.0, (self.volts - p.motor_speed_constant_v_s_per_rad
+                                   * tr.motor_speed_rad_s) / p.motor_resistance_ohm)
+        self.battery_current_a = float(self.volts @ i_motor) / p.max_motor_voltage_v
         self.battery_consumed_mah += self.battery_current_a * self.tick_s / 3.6
 
     # ---- supervision: failsafe, takeoff / land / mission progress -----------------------------
@@ -851,6 +851,7 @@ class Vehicle:
                                t_s=self.plant.t_s)
         elif name.startswith("SR_"):
             self._next_due.pop(name, None)
+            self._update_stream_rates()
         return v
 
     def _rebuild_wind(self) -> None:
@@ -996,16 +997,18 @@ class Vehicle:
             self._emit_heartbeat()
             period = 1.0 / self.config.heartbeat_rate_hz
             self._next_heartbeat = max(self._next_heartbeat + period, t)
-        for stream, (msg, _) in STREAM_PARAMS.items():
-            rate = self.params.get(stream)
-            if rate <= 0:
-                continue
+        for stream, msg, rate in self._stream_rates:
             due = self._next_due.get(stream, t)
             if t + 1e-9 >= due:
                 self._emit_stream(msg, t)
                 period = max(1.0 / rate, self.tick_s)
                 nxt = due + period
                 self._next_due[stream] = nxt if nxt > t else t + period
+
+    def _update_stream_rates(self) -> None:
+        self._stream_rates = [(name, msg, self.params.get(name))
+                              for name, (msg, _) in STREAM_PARAMS.items()
+                              if self.params.get(name) > 0]
 
     def _system_status(self) -> int:
         if self.failsafe:
@@ -1165,8 +1168,10 @@ def _param_name(raw) -> str:
 
 
 def _quat_to_rot(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix (body FRD -> earth NED) of a unit quaternion [w, x, y, z]."""
-    w, x, y, z = q / np.linalg.norm(q)
+    """Rotation matrix (body FRD -> earth NED) of a quaternion [w, x, y, z] (normalised here)."""
+    w, x, y, z = (float(c) for c in q)
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w / n, x / n, y / n, z / n
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],

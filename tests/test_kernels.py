@@ -112,7 +112,7 @@ def test_that_the_thesis_kernel_follows_the_numpy_thesis_model(with_drag, on_gro
 @pytest.mark.parametrize("is_full", [True, False])
 def test_that_the_batched_kernel_equals_the_single_one_per_vehicle(is_full):
     rng = np.random.default_rng(11)
-    n = 37
+    n = 150  # two full blocks of kernels.BLOCK and a partial one
     variants = [P, P.replace(axial_inflow=False), P.replace(thrust_law="kf-omega2"),
                 P.replace(motor_thrust_factor=(0.9, 1.0, 1.0, 1.0))]
     params = [variants[j % len(variants)] for j in range(n)]

@@ -192,3 +192,54 @@ def test_a_log_with_mismatched_shapes_is_refused():
     with pytest.raises(ValueError, match="truth_euler_rad"):
         FlightLog(log.t_s, log.truth_position_ned_m, log.truth_velocity_ned_mps,
                   log.truth_euler_rad[:-1], log.phase, log.leg_index, T0, 0.0)
+
+
+def test_string_phases_give_the_same_metrics():
+    log = make_log(east=lambda t: np.full_like(t, 0.1))
+    named = FlightLog(log.t_s, log.truth_position_ned_m, log.truth_velocity_ned_mps,
+                      log.truth_euler_rad, np.array([Phase(p).name for p in log.phase]),
+                      log.leg_index, log.first_leg_start_s, 0.0)
+    assert compute_metrics(named, MISSION) == compute_metrics(log, MISSION)
+
+
+OUT_AND_BACK = load_mission_text(textwrap.dedent("""\
+    name: out-and-back
+    duration_s: 40
+    takeoff_alt_m: 1.0
+    hover_settle_s: 1.0
+    waypoints:
+      - {ned_m: [10, 0, -1.0], speed_mps: 2.0, tolerance_m: 0.25, hold_s: 0}
+      - {ned_m: [10, 10, -1.0], speed_mps: 2.0, tolerance_m: 0.25, hold_s: 0}
+      - {ned_m: [0, 0, -1.0], speed_mps: 2.0, tolerance_m: 0.25, hold_s: 1}
+    """))
+
+
+def test_a_multi_leg_flight_is_measured_leg_by_leg():
+    # north 10 m, east 10 m, back diagonally to the start (14.14 m), 2 m/s, 0.1 m to the left
+    # of each leg (west, north, then south-west of the diagonal's direction).
+    legs = OUT_AND_BACK.legs()
+    t = np.round(np.arange(0.0, 20.0, DT), 10)
+    pos, leg_idx = [], []
+    for ti in t:
+        s, k = 2.0 * ti, 0
+        while k < 2 and s > legs[k].length_m:
+            s -= legs[k].length_m
+            k += 1
+        a, b, _ = legs[k]
+        d = (b - a) / legs[k].length_m
+        s = min(s, legs[k].length_m)
+        left = np.array([-d[1], d[0], 0.0])        # 90 deg to the left, horizontal
+        pos.append(a + s * d + 0.1 * left)
+        leg_idx.append(k)
+    pos = np.array(pos)
+    n = len(t)
+    log = FlightLog(t, pos, np.zeros((n, 3)), np.zeros((n, 3)), np.full(n, int(Phase.LEG)),
+                    np.array(leg_idx), 0.0, 0.0)
+    m = compute_metrics(log, OUT_AND_BACK)
+    # the last waypoint is the start: arrival is only counted on the last leg, 0.1 m off the
+    # point means the first tick within 0.25 m of it, sqrt(0.25^2 - 0.1^2) m before the end
+    total = 20.0 + math.hypot(10, 10)
+    before = math.sqrt(0.25**2 - 0.1**2)
+    assert m.arrival_time_s == pytest.approx((total - before) / 2.0, abs=DT)
+    assert m.cross_track_rms_m == pytest.approx(0.1, abs=1e-9)
+    assert m.cross_track_max_m == pytest.approx(0.1, abs=1e-9)

@@ -265,3 +265,13 @@ def test_appendix_e_flies_15_mps_with_about_20_s_of_cruise(name):
     assert 18 <= np.linalg.norm(b - a) / v <= 26
     steady = _steady_after_events(m)
     assert np.linalg.norm(steady) == pytest.approx(0 if "no-wind" in name else 5)
+
+
+def test_that_a_bad_mission_exits_2_through_the_cli_naming_field_and_line(tmp_path, capsys):
+    from gcs.cli import main
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(_replace(GOOD, "max_tilt_deg: 28", "max_tilt_deg: 95"))
+    assert main(["fly", str(bad), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"gcs: error: {bad}:19: max_tilt_deg: ") and "\n" not in err

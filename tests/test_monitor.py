@@ -65,6 +65,7 @@ def test_that_the_view_shows_each_vehicle():
     text = console.file.getvalue()
     assert "cruise 50%" in text and "+1.00 +2.00 -3.00" in text and "+1.5 +0.0 +0.0" in text
     assert "up 10.0%" in text and "ATTITUDE" in text and "yes" in text
+    assert "[hover" in text  # the live line is shown verbatim, not read as rich markup
 
 
 def test_that_json_lines_carry_key_payload_and_receive_time():
@@ -105,6 +106,7 @@ def test_that_gcs_monitor_in_another_process_receives_decoded_messages():
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         )
         try:
+            assert wait_for_subscriber(tp.session, "mavlink/2/1/ATTITUDE", 30.0)
             assert wait_for_subscriber(tp.session, "fnn-gcs/2/state", 30.0)
             for m in msgs:
                 tp.publish_message(m)
@@ -133,7 +135,11 @@ def test_that_gcs_zenoh_router_links_a_ground_station_and_a_client_monitor():
     router = subprocess.Popen([*GCS, "zenoh-router", "--listen", endpoint, "--duration-s", "60"],
                               stderr=subprocess.PIPE, text=True)
     try:
-        banner = router.stderr.readline()  # printed once the router listens
+        banner = ""
+        for _ in range(50):  # the banner comes once the router listens (after any warnings)
+            banner = router.stderr.readline()
+            if "listening on" in banner or not banner:
+                break
         assert endpoint in banner, banner
         out = io.StringIO()
         # the ground station is a peer connected to the router; the monitor a client

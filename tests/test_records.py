@@ -170,8 +170,30 @@ def test_no_parquet_when_the_run_dies(tmp_path):
     assert len(read_timeseries(tmp_path)) == 1
 
 
+def test_a_column_that_appears_later_widens_the_file(tmp_path):
+    clock = SimClock()
+    with RecordWriter(tmp_path, clock) as w:
+        for k in range(30):
+            r = row(k)
+            if k >= 10:     # the estimate arrives once the link is up
+                r["estimate_position_ned_m"] = [1.0, 2.0, float(k)]
+            if k >= 20:
+                r["command_voltage_v"] = 4.5
+                r["thrust_n"] = (1.0, 2.0)
+            w.write_row(r)
+            clock.advance(DT)
+    log = read_timeseries(tmp_path)
+    est = log.columns["estimate_position_ned_m"]
+    assert len(log) == 30 and np.isnan(est[:10]).all()
+    assert np.allclose(est[10:, 2], np.arange(10, 30))
+    assert np.isnan(log.columns["command_voltage_v"][:20]).all()
+    assert np.allclose(log.columns["command_voltage_v"][20:], 4.5)
+    assert np.allclose(log.columns["thrust_n_1"][20:], 2.0)
+    assert np.allclose(log.motor_speed_rad_s[:, 0], 200.0 + np.arange(30))
+
+
 def test_misuse_raises_record_errors(tmp_path):
-    w = RecordWriter(tmp_path, SimClock())
+    w = RecordWriter(tmp_path, SimClock(), columns=list(RecordWriter.flatten(row(0))))
     with w:
         w.write_row(row(0))
         with pytest.raises(RecordError, match="unknown column"):

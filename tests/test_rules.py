@@ -146,3 +146,14 @@ def test_that_the_vectorised_centroid_is_skfuzzys_centroid():
     for _ in range(5):
         mf = np.clip(rng.normal(0.3, 0.4, len(x)), 0, 1)
         assert (mf @ w_moment) / (mf @ w_area) == pytest.approx(fuzz.centroid(x, mf), abs=1e-12)
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")
+def test_that_a_table_not_using_every_output_term_still_matches_skfuzzy():
+    data = yaml.safe_load(DEFAULT_TABLE.read_text())
+    for row in data["table"].values():
+        row[:] = ["VB" if cell == "VVB" else cell for cell in row]
+    adj = FuzzyAdjuster.from_table(rule_table_from_dict(data, "x.yaml"))
+    sim = adj.skfuzzy_simulation()
+    for e, d in ((-0.9, -2.5), (0.8, 2.9), (0.1, 0.3)):
+        assert float(adj.mamdani(e, d)) == pytest.approx(skfuzzy_compute(sim, e, d), abs=1e-2)

@@ -73,6 +73,7 @@ def test_that_decoded_messages_arrive_as_json_on_the_mavlink_server_keys(endpoin
     with publisher(endpoint) as tp:
         def send():
             assert wait_for_subscriber(tp.session, "mavlink/7/1/ATTITUDE", 10.0)
+            assert wait_for_subscriber(tp.session, KEY_RAW, 10.0)
             for m in msgs:
                 tp.publish_message(m)
 
@@ -318,6 +319,7 @@ def test_that_a_50_hz_stream_and_1_hz_link_reach_a_subscriber(endpoint, monitor_
 
         def go():
             assert wait_for_subscriber(tp.session, "mavlink/1/1/ATTITUDE", 10.0)
+            assert wait_for_subscriber(tp.session, "fnn-gcs/1/link", 10.0)
             threading.Thread(target=loop, daemon=True).start()
 
         got = collect(monitor_session, ["mavlink/1/1/ATTITUDE", "fnn-gcs/1/link"],

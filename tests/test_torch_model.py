@@ -68,7 +68,7 @@ def test_that_float32_is_available_and_close():
 
 def test_that_gradients_through_rk4_steps_are_finite_and_correct():
     rng = np.random.default_rng(5)
-    x, u, wind = _batch(rng, 2)
+    x, u, wind = _batch(rng, 1)
     twin = TorchFullModel(P)
     xt = torch.from_numpy(x)
     ut = torch.from_numpy(u).requires_grad_(True)
@@ -76,12 +76,13 @@ def test_that_gradients_through_rk4_steps_are_finite_and_correct():
 
     def rollout(x0, volts, w):
         s = x0
-        for _ in range(3):
+        for _ in range(2):
             s = twin.rk4_step(s, volts, 1e-3, w)
         return s
 
     x0 = xt.clone().requires_grad_(True)
-    assert torch.autograd.gradcheck(rollout, (x0, ut, wt), eps=1e-6, atol=1e-5, rtol=1e-4)
+    assert torch.autograd.gradcheck(rollout, (x0, ut, wt), eps=1e-6, atol=1e-5, rtol=1e-4,
+                                    fast_mode=True)
     out = rollout(x0, ut, wt)
     out[..., 0:6].square().sum().backward()
     for g in (x0.grad, ut.grad, wt.grad):

@@ -317,3 +317,88 @@ def test_that_with_no_controller_attitude_and_position_setpoints_are_refused():
     g.send(g.mav.set_attitude_target_encode(0, 1, 1, 7, [1, 0, 0, 0], 0, 0, 0, 0.5))
     assert v.counters["rejected_no_controller"] == 2
     assert g.set_mode(6) == ref.MAV_RESULT_DENIED
+
+
+def _upload(g, items):
+    """The MAVLink mission upload, driven by the vehicle's requests (pymavlink messages)."""
+    mark = len(g.received)
+    g.send(g.mav.mission_count_encode(1, 1, len(items), 0))
+    served = 0
+    while True:
+        reqs = g.of_type("MISSION_REQUEST_INT", mark)
+        acks = g.of_type("MISSION_ACK", mark)
+        if acks:
+            return acks[-1].type, served
+        assert reqs, "vehicle asked for nothing"
+        seq = reqs[-1].seq
+        mark = len(g.received)
+        g.send(g.mav.mission_item_int_encode(1, 1, seq, *items[seq], 0))
+        served += 1
+
+
+def _download(g):
+    mark = len(g.received)
+    g.send(g.mav.mission_request_list_encode(1, 1, 0))
+    (count,) = g.of_type("MISSION_COUNT", mark)
+    out = []
+    for seq in range(count.count):
+        mark = len(g.received)
+        g.send(g.mav.mission_request_int_encode(1, 1, seq, 0))
+        (item,) = g.of_type("MISSION_ITEM_INT", mark)
+        out.append(item)
+    g.send(g.mav.mission_ack_encode(1, 1, ref.MAV_MISSION_ACCEPTED, 0))
+    return out
+
+
+def _items(v):
+    lat0, lon0 = round(v.config.home_lat_deg * 1e7), round(v.config.home_lon_deg * 1e7)
+    rel = ref.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    wp = ref.MAV_CMD_NAV_WAYPOINT
+    # ~1.1 m north, then ~0.75 m east of that, 2 m up; the last lands
+    return [
+        (rel, ref.MAV_CMD_NAV_TAKEOFF, 1, 1, 0.0, 0.0, 0.0, NAN, lat0, lon0, 2.0),
+        (rel, wp, 0, 1, 0.0, 0.3, 0.0, NAN, lat0 + 100, lon0, 2.0),
+        (rel, wp, 0, 1, 0.0, 0.3, 0.0, NAN, lat0 + 100, lon0 + 100, 2.0),
+        (rel, ref.MAV_CMD_NAV_LAND, 0, 1, 0.0, 0.0, 0.0, NAN, lat0 + 100, lon0 + 100, 0.0),
+    ]
+
+
+def test_that_a_mission_uploads_reads_back_and_clears():
+    v = make_vehicle()
+    g = LockstepGcs(v)
+    items = _items(v)
+    result, served = _upload(g, items)
+    assert result == ref.MAV_MISSION_ACCEPTED and served == len(items)
+    back = _download(g)
+    assert [(b.frame, b.command, b.x, b.y, b.z) for b in back] == [
+        (i[0], i[1], i[8], i[9], i[10]) for i in items]
+    assert [b.seq for b in back] == list(range(len(items)))
+    assert back[1].param2 == pytest.approx(0.3)
+    mark = len(g.received)
+    g.send(g.mav.mission_clear_all_encode(1, 1, 0))
+    assert g.of_type("MISSION_ACK", mark)[-1].type == ref.MAV_MISSION_ACCEPTED
+    assert _download(g) == []
+
+
+def test_that_a_lost_item_request_is_repeated():
+    v = make_vehicle()
+    g = LockstepGcs(v)
+    g.send(g.mav.mission_count_encode(1, 1, 2, 0))
+    mark = len(g.received)
+    g.run(1.5)  # ignore the request: the vehicle asks again after 1 s
+    assert [r.seq for r in g.of_type("MISSION_REQUEST_INT", mark)] == [0]
+
+
+def test_that_auto_mission_flies_the_items_and_reports_them_reached():
+    v = make_vehicle()
+    g = LockstepGcs(v)
+    items = _items(v)
+    assert _upload(g, items)[0] == ref.MAV_MISSION_ACCEPTED
+    assert g.arm() == ref.MAV_RESULT_ACCEPTED
+    assert g.set_mode(4, 4) == ref.MAV_RESULT_ACCEPTED
+    g.run(25.0, step_s=0.05)
+    reached = [r.seq for r in g.of_type("MISSION_ITEM_REACHED")]
+    assert reached == [0, 1, 2, 3]
+    north = (100e-7 * math.pi / 180) * 6378137.0  # 100e-7 deg of latitude, flat earth
+    np.testing.assert_allclose(v.truth().position_ned_m[:1], [north], atol=0.35)
+    assert not v.armed  # landed at the end

@@ -64,7 +64,8 @@ def test_that_naming_any_endpoint_drops_the_role_default():
 
 def test_that_a_config_file_is_merged_over_the_safe_defaults(tmp_path):
     f = tmp_path / "z.json5"
-    f.write_text('// a deployment\n{mode: "client", connect: {endpoints: ["tcp/10.1.2.3:7447"],},}\n')
+    f.write_text('// a deployment\n'
+                 '{mode: "client", connect: {endpoints: ["tcp/10.1.2.3:7447"],},}\n')
     opts = ZenohOptions.from_cli(Role.PUBLISHER, config_file=f)
     assert _zenoh_view(opts, "mode") == "client"
     assert _zenoh_view(opts, "connect/endpoints") == ["tcp/10.1.2.3:7447"]

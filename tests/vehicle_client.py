@@ -72,7 +72,7 @@ class LockstepGcs:
     def run(self, dt_s: float, step_s: float = 0.02, each=None) -> None:
         """Advance the vehicle by ``dt_s`` in steps, calling ``each(t)`` before each step."""
         t_end = self.v.t_s + dt_s
-        while self.v.t_s < t_end - 1e-9:
+        while self.v.t_s + self.v.tick_s <= t_end + 1e-9:
             if each is not None:
                 each(self.v.t_s)
             self.v.step_until(min(t_end, self.v.t_s + step_s))

@@ -3,7 +3,7 @@
 # 24 s at the 13.7 m/s the tilt limit allows into a 5 m/s headwind).
 name: thesis-15mps-crosswind
 description: "Constant 5 m/s crosswind blowing east at 15 m/s (seed appendix E, figures E-7, E-8)."
-duration_s: 60                 # hard stop (nominal mission time ~30 s)
+duration_s: 80                 # hard stop: the headwind caps the speed (tilt limit), so allow for it
 start_ned_m: [0, 0, 0]
 takeoff_alt_m: 1.0
 takeoff_speed_mps: 0.5

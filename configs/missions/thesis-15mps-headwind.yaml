@@ -3,7 +3,7 @@
 # 24 s at the 13.7 m/s the tilt limit allows into a 5 m/s headwind).
 name: thesis-15mps-headwind
 description: "Constant 5 m/s headwind at 15 m/s; the 28 deg tilt limit caps the speed at ~13.7 m/s (seed appendix E, figures E-3, E-4)."
-duration_s: 60                 # hard stop (nominal mission time ~30 s)
+duration_s: 80                 # hard stop: the headwind caps the speed (tilt limit), so allow for it
 start_ned_m: [0, 0, 0]
 takeoff_alt_m: 1.0
 takeoff_speed_mps: 0.5

@@ -1,0 +1,150 @@
+"""`gcs fly` end to end: the seed's missions under the lockstep clock, determinism, records."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcs.cli import main
+from gcs.demo import CHAPTER_8_MISSIONS
+from gcs.fly import WALL_CLOCK_FIELDS, FlyOptions, fly
+
+SHORT = str(Path(__file__).parent / "data" / "short-hop.yaml")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mission", CHAPTER_8_MISSIONS)
+def test_that_pid_flies_each_chapter_8_mission_to_completion(mission):
+    m = fly(FlyOptions(mission=mission, write_records=False)).metrics
+    assert m["completed"], m
+    assert not m["crashed"]
+    assert m["arrival_error_m"] <= 0.25  # the seed's tolerance
+    assert m["control_rate_hz"] == pytest.approx(50.0, rel=0.01)
+    # the link carried the flight: every command crossed the emulator
+    assert m["link"]["uplink"]["delivered"] > 0.9 * m["link"]["uplink"]["sent"]
+
+
+def _deterministic(metrics: dict) -> str:
+    return json.dumps({k: v for k, v in metrics.items() if k not in WALL_CLOCK_FIELDS},
+                      sort_keys=True)
+
+
+def test_that_lockstep_flights_are_byte_identical_for_a_seed():
+    opts = FlyOptions(mission="thesis-gusty-crosswind", write_records=False, seed=3,
+                      link="lossy-10pct")
+    a = fly(opts).metrics
+    b = fly(opts).metrics
+    assert _deterministic(a) == _deterministic(b)
+    c = fly(FlyOptions(mission="thesis-gusty-crosswind", write_records=False, seed=4,
+                       link="lossy-10pct")).metrics
+    assert _deterministic(a) != _deterministic(c)  # the seed matters (link, gusts, noise)
+
+
+def test_that_a_run_directory_holds_tlog_timeseries_metrics_and_plots(tmp_path):
+    from pymavlink import mavutil
+
+    from gcs.records import read_timeseries
+
+    out = tmp_path / "run"
+    r = fly(FlyOptions(mission=SHORT, out_dir=out))
+    for name in ("gcs.tlog", "timeseries.csv", "timeseries.parquet", "metrics.json",
+                 "flight.png", "motors.png"):
+        assert (out / name).is_file(), name
+    saved = json.loads((out / "metrics.json").read_text())
+    assert saved["metrics"]["completed"] == r.metrics["completed"] is True
+    log = read_timeseries(out)
+    assert len(log) == r.station.ticks
+    # the tlog reads back with pymavlink and holds both directions
+    conn = mavutil.mavlink_connection(str(out / "gcs.tlog"), dialect="common")
+    kinds = set()
+    while (msg := conn.recv_match()) is not None:
+        kinds.add(msg.get_type())
+    assert {"HEARTBEAT", "ATTITUDE", "LOCAL_POSITION_NED", "SET_ACTUATOR_CONTROL_TARGET",
+            "COMMAND_LONG", "COMMAND_ACK"} <= kinds
+
+
+def test_that_offboard_attitude_mode_flies_through_the_onboard_loops():
+    m = fly(FlyOptions(mission=SHORT, mode="offboard-attitude", write_records=False)).metrics
+    assert m["completed"] and not m["crashed"]
+
+
+def test_that_the_thesis_plant_flies_too():
+    m = fly(FlyOptions(mission=SHORT, plant="thesis", write_records=False)).metrics
+    assert m["completed"] and not m["crashed"]
+
+
+def test_that_the_ground_station_only_sees_the_link(monkeypatch):
+    """Cut the downlink: the station never leaves CONNECT (it cannot read the plant)."""
+    from links import emulator
+
+    monkeypatch.setattr(emulator.DirectionEmulator, "pop_due",
+                        lambda self, now_s: [] if self.name == "downlink" else
+                        _orig_pop(self, now_s))
+    r = fly(FlyOptions(mission=SHORT, write_records=False, stop_after_s=3.0))
+    assert r.station.phase.name == "CONNECT"
+    assert r.station.messages_received == 0
+
+
+from links import emulator as _emulator  # noqa: E402
+
+_orig_pop = _emulator.DirectionEmulator.pop_due
+
+
+def test_that_fly_json_prints_the_metrics_contract(capsys, tmp_path):
+    code = main(["fly", SHORT, "--json", "--no-zenoh", "--out", str(tmp_path / "r")])
+    assert code == 0
+    m = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    for key in ("mission", "controller", "mode", "plant", "link_profile", "seed", "completed",
+                "crashed", "arrival_error_m", "arrival_time_s", "cross_track_rms_m",
+                "cross_track_max_m", "altitude_rms_m", "altitude_max_dev_m",
+                "speed_rms_error_mps", "max_tilt_deg", "sim_time_s", "wall_time_s",
+                "realtime_factor", "control_rate_hz", "failsafe_events", "link"):
+        assert key in m, key
+    for d in ("uplink", "downlink"):
+        for k in ("sent", "delivered", "dropped", "corrupted", "latency_p50_ms",
+                  "latency_p99_ms"):
+            assert k in m["link"][d]
+    assert m["realtime_factor"] > 1.0  # lockstep runs faster than real time
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["no-such-mission"], "no-such-mission"),
+        ([SHORT, "--mode", "sideways"], "--mode"),
+        ([SHORT, "--plant", "toy"], "--plant"),
+        ([SHORT, "--controller", "magic"], "--controller"),
+        ([SHORT, "--link", "carrier-pigeon"], "carrier-pigeon"),
+    ],
+)
+def test_that_bad_fly_input_exits_2_and_flies_nothing(capsys, tmp_path, argv, needle):
+    out = tmp_path / "never"
+    code = main(["fly", *argv, "--no-zenoh", "--json", "--out", str(out)])
+    _, err = capsys.readouterr()
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and needle in err
+    assert not out.exists()
+
+
+def test_that_a_bad_mission_file_names_the_field_and_line(capsys, tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(Path(SHORT).read_text().replace("speed_mps: 2.0", "speed_mps: -2.0"))
+    code = main(["fly", str(bad), "--no-zenoh", "--out", str(tmp_path / "never")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "speed_mps" in err and "line" in err
+    assert not (tmp_path / "never").exists()
+
+
+def test_that_link_latency_costs_tracking():
+    """More link latency, worse tracking: the question the project exists to answer."""
+    base = fly(FlyOptions(mission="thesis-constant-crosswind", write_records=False,
+                          latency_ms=0)).metrics
+    slow = fly(FlyOptions(mission="thesis-constant-crosswind", write_records=False,
+                          latency_ms=60)).metrics
+    assert slow["completed"] and base["completed"]
+    assert slow["link"]["uplink"]["latency_p50_ms"] > base["link"]["uplink"]["latency_p50_ms"]
+    assert np.isfinite(slow["cross_track_rms_m"])

@@ -1,0 +1,115 @@
+"""MAVSDK (the ctypes binding, PyPI ``mavsdk`` 4.x) against the SITL vehicle over real UDP.
+
+The vehicle runs in real time on a thread (``VehicleThread``), sending to MAVSDK as PX4's SITL
+does (``udpout`` to the port MAVSDK listens on).  The on-board loops are ``fnn.pid``."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import socket
+import time
+
+import pytest
+
+mavsdk = pytest.importorskip("mavsdk")
+
+from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
+from mavsdk.plugins.action import Action  # noqa: E402
+from mavsdk.plugins.mission_raw import MissionItem, MissionRaw  # noqa: E402
+from mavsdk.plugins.offboard import Offboard, PositionNedYaw  # noqa: E402
+from mavsdk.plugins.param import Param  # noqa: E402
+from mavsdk.plugins.telemetry import FlightMode, Telemetry  # noqa: E402
+
+from gcs.cmd_sitl import build_vehicle  # noqa: E402
+from links.clock import RealTimeClock  # noqa: E402
+from links.transport import open_transport  # noqa: E402
+from sitl_plant.vehicle_runner import VehicleThread  # noqa: E402
+
+pytestmark = pytest.mark.realtime
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _wait_for(predicate, timeout_s: float, period_s: float = 0.05) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(period_s)
+    return predicate()
+
+
+def test_that_mavsdk_connects_reads_telemetry_params_uploads_a_mission_and_flies_offboard():
+    port = _free_udp_port()
+    vehicle = build_vehicle("full")
+    transport = open_transport(f"udpout:127.0.0.1:{port}")
+    sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    plugins = []
+    try:
+        assert int(sdk.add_any_connection(f"udpin://127.0.0.1:{port}")) == 0  # SUCCESS
+        with VehicleThread(vehicle, [transport], RealTimeClock()) as runner:
+            system = sdk.first_autopilot(timeout_s=10)
+            assert system is not None, "MAVSDK did not discover the vehicle"
+            telemetry, param = Telemetry(system), Param(system)
+            action, mission, offboard = Action(system), MissionRaw(system), Offboard(system)
+            plugins += [telemetry, param, action, mission, offboard]
+
+            # telemetry: attitude and NED position match the vehicle's truth
+            assert _wait_for(lambda: telemetry.attitude_euler().timestamp_us > 0, 5.0)
+            att = telemetry.attitude_euler()
+            assert abs(att.roll_deg) < 0.5 and abs(att.pitch_deg) < 0.5
+            pos = telemetry.position_velocity_ned().position
+            assert abs(pos.down_m - vehicle.truth().position_ned_m[2]) < 0.05
+            assert _wait_for(lambda: telemetry.flight_mode() == FlightMode.POSCTL, 3.0)
+
+            # parameters
+            assert param.get_param_float("SIM_WIND_DIR") == pytest.approx(180.0)
+            param.set_param_float("SIM_WIND_SPD", 1.5)
+            assert vehicle.params.get("SIM_WIND_SPD") == pytest.approx(1.5)
+            assert vehicle.wind_ned_mps[0] == pytest.approx(1.5)  # from the south: to north
+
+            # arm
+            action.arm()
+            assert _wait_for(lambda: telemetry.armed(), 3.0)
+
+            # a two-item mission, read back as uploaded
+            home = vehicle.config
+            items = [
+                MissionItem(i, 6, 16, int(i == 0), 1, 0.0, 0.5, 0.0, float("nan"),
+                            round((home.home_lat_deg + 1e-5 * (i + 1)) * 1e7),
+                            round(home.home_lon_deg * 1e7), 3.0 + i, 0)
+                for i in range(2)
+            ]
+            mission.upload_mission(items)
+            back = mission.download_mission()
+            assert [(b.seq, b.command, b.x, b.y, b.z) for b in back] == [
+                (i.seq, i.command, i.x, i.y, i.z) for i in items]
+            assert len(vehicle.mission) == 2
+
+            # offboard position hop: up to 1.5 m, then 1 m north
+            offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -1.5, 0.0))
+            offboard.start()
+            assert _wait_for(lambda: telemetry.flight_mode() == FlightMode.OFFBOARD, 3.0)
+            assert _wait_for(
+                lambda: abs(telemetry.position_velocity_ned().position.down_m + 1.5) < 0.15, 10.0)
+            offboard.set_position_ned(PositionNedYaw(1.0, 0.0, -1.5, 0.0))
+            assert _wait_for(
+                lambda: abs(telemetry.position_velocity_ned().position.north_m - 1.0) < 0.15,
+                10.0)
+            truth = vehicle.truth().position_ned_m
+            assert math.hypot(truth[0] - 1.0, truth[2] + 1.5) < 0.3
+            offboard.stop()
+            assert vehicle.counters["failsafe_events"] == 0
+            assert vehicle.counters["handler_errors"] == 0
+            assert runner.error is None
+    finally:
+        for p in plugins:
+            with contextlib.suppress(Exception):
+                p.destroy()
+        sdk.destroy()
+        transport.close()
