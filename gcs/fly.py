@@ -387,7 +387,7 @@ def _publish_state(telemetry, station: GroundStation, world: _World, t: float) -
     if est is not None:
         telemetry.publish_state(1, est, wind_ned_mps=world.vehicle.wind_ned_mps,
                                 phase=station.phase.name)
-    telemetry.publish_link(1, world.link.counters(t))
+    telemetry.publish_link(1, lambda: world.link.counters(t))  # built only when due (1 Hz)
 
 
 def _flight_log(rows: list[dict], station: GroundStation, params: VehicleParams) -> FlightLog:

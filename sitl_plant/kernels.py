@@ -135,32 +135,6 @@ _OPTS = dict(cache=True, fastmath=False, error_model="numpy", boundscheck=False)
 
 
 @njit(inline="always", **_OPTS)
-def _motor_wdot(omega, volts, P):
-    """(3-65) solved for Omega_dot with the speed saturation; ``volts`` unclipped."""
-    v = min(max(volts, 0.0), P[MAXV])
-    wd = P[GAIN] * (v - P[KE] * omega - P[AQUAD] * omega * omega)
-    wd = 0.0 if (omega >= P[MAXW] and wd > 0.0) else wd
-    return 0.0 if (omega <= 0.0 and wd < 0.0) else wd
-
-
-@njit(inline="always", **_OPTS)
-def _rotor_thrust(om, i, climb, P):
-    """Thrust of rotor ``i`` (0-based) by the configured law, with axial inflow if enabled."""
-    if P[LAW_KF] > 0.5:
-        f0 = P[KF] * om * om
-    else:
-        vss = P[AQUAD] * om * om + P[KE] * om
-        f0 = P[KV] * vss * vss
-    f0 *= P[TF1 + i]
-    if P[INFLOW] > 0.5:
-        vh = math.sqrt(max(f0, 1e-9) / (2.0 * P[RHO] * P[DISC]))
-        k = 1.0 - climb / (3.0 * vh)
-        k = min(max(k, 0.0), 2.0)
-        f0 *= k
-    return f0
-
-
-@njit(inline="always", **_OPTS)
 def _full_rhs(x, u, wind, P):
     """Right-hand side of ``sitl_plant.full.FullModel``: 17-tuple state -> 17-tuple xdot."""
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
@@ -174,14 +148,45 @@ def _full_rhs(x, u, wind, P):
     rely = x[4] - wind[1]
     relz = x[5] - wind[2]
     climb = -r22 * relz  # vertical air-relative speed along the thrust axis
-    d1 = _motor_wdot(o1, u[0], P)
-    d2 = _motor_wdot(o2, u[1], P)
-    d3 = _motor_wdot(o3, u[2], P)
-    d4 = _motor_wdot(o4, u[3], P)
-    f1 = _rotor_thrust(o1, 0, climb, P)
-    f2 = _rotor_thrust(o2, 1, climb, P)
-    f3 = _rotor_thrust(o3, 2, climb, P)
-    f4 = _rotor_thrust(o4, 3, climb, P)
+    # motors: (3-65) solved for Omega_dot, speed saturating at 0 .. max; volts 0 .. supply
+    gain, ke, aq, maxw, maxv = P[GAIN], P[KE], P[AQUAD], P[MAXW], P[MAXV]
+    v1 = min(max(u[0], 0.0), maxv)
+    v2 = min(max(u[1], 0.0), maxv)
+    v3 = min(max(u[2], 0.0), maxv)
+    v4 = min(max(u[3], 0.0), maxv)
+    d1 = gain * (v1 - ke * o1 - aq * o1 * o1)
+    d2 = gain * (v2 - ke * o2 - aq * o2 * o2)
+    d3 = gain * (v3 - ke * o3 - aq * o3 * o3)
+    d4 = gain * (v4 - ke * o4 - aq * o4 * o4)
+    d1 = 0.0 if (o1 >= maxw and d1 > 0.0) or (o1 <= 0.0 and d1 < 0.0) else d1
+    d2 = 0.0 if (o2 >= maxw and d2 > 0.0) or (o2 <= 0.0 and d2 < 0.0) else d2
+    d3 = 0.0 if (o3 >= maxw and d3 > 0.0) or (o3 <= 0.0 and d3 < 0.0) else d3
+    d4 = 0.0 if (o4 >= maxw and d4 > 0.0) or (o4 <= 0.0 and d4 < 0.0) else d4
+    # thrust by the configured law, then axial inflow (momentum theory)
+    if P[LAW_KF] > 0.5:
+        f1 = P[KF] * o1 * o1
+        f2 = P[KF] * o2 * o2
+        f3 = P[KF] * o3 * o3
+        f4 = P[KF] * o4 * o4
+    else:
+        s1 = aq * o1 * o1 + ke * o1
+        s2 = aq * o2 * o2 + ke * o2
+        s3 = aq * o3 * o3 + ke * o3
+        s4 = aq * o4 * o4 + ke * o4
+        f1 = P[KV] * s1 * s1
+        f2 = P[KV] * s2 * s2
+        f3 = P[KV] * s3 * s3
+        f4 = P[KV] * s4 * s4
+    f1 *= P[TF1]
+    f2 *= P[TF2]
+    f3 *= P[TF3]
+    f4 *= P[TF4]
+    if P[INFLOW] > 0.5:
+        rho2a = 2.0 * P[RHO] * P[DISC]
+        f1 *= min(max(1.0 - climb / (3.0 * math.sqrt(max(f1, 1e-9) / rho2a)), 0.0), 2.0)
+        f2 *= min(max(1.0 - climb / (3.0 * math.sqrt(max(f2, 1e-9) / rho2a)), 0.0), 2.0)
+        f3 *= min(max(1.0 - climb / (3.0 * math.sqrt(max(f3, 1e-9) / rho2a)), 0.0), 2.0)
+        f4 *= min(max(1.0 - climb / (3.0 * math.sqrt(max(f4, 1e-9) / rho2a)), 0.0), 2.0)
     thrust = 0.0 + f1
     thrust += f2
     thrust += f3
@@ -241,10 +246,16 @@ def _thesis_rhs(x, u, wind, P):
     sum_v2 += q2
     sum_v2 += q3
     sum_v2 += q4
-    d1 = _motor_wdot(x[12], u[0], P)
-    d2 = _motor_wdot(x[13], u[1], P)
-    d3 = _motor_wdot(x[14], u[2], P)
-    d4 = _motor_wdot(x[15], u[3], P)
+    o1, o2, o3, o4 = x[12], x[13], x[14], x[15]
+    gain, ke, aq, maxw = P[GAIN], P[KE], P[AQUAD], P[MAXW]
+    d1 = gain * (v1 - ke * o1 - aq * o1 * o1)
+    d2 = gain * (v2 - ke * o2 - aq * o2 * o2)
+    d3 = gain * (v3 - ke * o3 - aq * o3 * o3)
+    d4 = gain * (v4 - ke * o4 - aq * o4 * o4)
+    d1 = 0.0 if (o1 >= maxw and d1 > 0.0) or (o1 <= 0.0 and d1 < 0.0) else d1
+    d2 = 0.0 if (o2 >= maxw and d2 > 0.0) or (o2 <= 0.0 and d2 < 0.0) else d2
+    d3 = 0.0 if (o3 >= maxw and d3 > 0.0) or (o3 <= 0.0 and d3 < 0.0) else d3
+    d4 = 0.0 if (o4 >= maxw and d4 > 0.0) or (o4 <= 0.0 and d4 < 0.0) else d4
     a = P[KV] * sum_v2 / P[MASS]
     cphi, sphi = math.cos(phi), math.sin(phi)
     cth, sth = math.cos(th), math.sin(th)
@@ -334,11 +345,6 @@ def _rk4_sum16(a, b, c, d):
 
 
 @njit(inline="always", **_OPTS)
-def _clip_speed(w, P):
-    return min(max(w, 0.0), P[MAXW])
-
-
-@njit(inline="always", **_OPTS)
 def _full_step(x, u, wind, P, dt):
     """One RK4 step of the full model followed by its ``project``."""
     h = 0.5 * dt
@@ -353,11 +359,12 @@ def _full_step(x, u, wind, P, dt):
         if vd > 0.0:
             vd = 0.0
     n = math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
+    mw = P[MAXW]
     return (
         y[0], y[1], d, y[3], y[4], vd, y[6] / n, y[7] / n, y[8] / n, y[9] / n,
         y[10], y[11], y[12],
-        _clip_speed(y[13], P), _clip_speed(y[14], P), _clip_speed(y[15], P),
-        _clip_speed(y[16], P),
+        min(max(y[13], 0.0), mw), min(max(y[14], 0.0), mw), min(max(y[15], 0.0), mw),
+        min(max(y[16], 0.0), mw),
     )  # fmt: skip
 
 
@@ -375,10 +382,11 @@ def _thesis_step(x, u, wind, P, dt):
         z = -P[GROUND]
         if vz < 0.0:
             vz = 0.0
+    mw = P[MAXW]
     return (
         y[0], y[1], z, y[3], y[4], vz, y[6], y[7], y[8], y[9], y[10], y[11],
-        _clip_speed(y[12], P), _clip_speed(y[13], P), _clip_speed(y[14], P),
-        _clip_speed(y[15], P),
+        min(max(y[12], 0.0), mw), min(max(y[13], 0.0), mw), min(max(y[14], 0.0), mw),
+        min(max(y[15], 0.0), mw),
     )  # fmt: skip
 
 
@@ -438,22 +446,17 @@ assert _NP == 31, "update _load_params_soa when the packed parameter layout chan
 
 
 @njit(inline="always", **_OPTS)
-def _soa(buf, row, k):
-    return buf[row * BLOCK + k]
-
-
-@njit(inline="always", **_OPTS)
 def _load_params_soa(buf, k):
-    o = _OFF_P
+    o = _OFF_P * BLOCK + k
     return (
-        _soa(buf, o + 0, k), _soa(buf, o + 1, k), _soa(buf, o + 2, k), _soa(buf, o + 3, k),
-        _soa(buf, o + 4, k), _soa(buf, o + 5, k), _soa(buf, o + 6, k), _soa(buf, o + 7, k),
-        _soa(buf, o + 8, k), _soa(buf, o + 9, k), _soa(buf, o + 10, k), _soa(buf, o + 11, k),
-        _soa(buf, o + 12, k), _soa(buf, o + 13, k), _soa(buf, o + 14, k), _soa(buf, o + 15, k),
-        _soa(buf, o + 16, k), _soa(buf, o + 17, k), _soa(buf, o + 18, k), _soa(buf, o + 19, k),
-        _soa(buf, o + 20, k), _soa(buf, o + 21, k), _soa(buf, o + 22, k), _soa(buf, o + 23, k),
-        _soa(buf, o + 24, k), _soa(buf, o + 25, k), _soa(buf, o + 26, k), _soa(buf, o + 27, k),
-        _soa(buf, o + 28, k), _soa(buf, o + 29, k), _soa(buf, o + 30, k),
+        buf[o], buf[o + 1 * BLOCK], buf[o + 2 * BLOCK], buf[o + 3 * BLOCK],
+        buf[o + 4 * BLOCK], buf[o + 5 * BLOCK], buf[o + 6 * BLOCK], buf[o + 7 * BLOCK],
+        buf[o + 8 * BLOCK], buf[o + 9 * BLOCK], buf[o + 10 * BLOCK], buf[o + 11 * BLOCK],
+        buf[o + 12 * BLOCK], buf[o + 13 * BLOCK], buf[o + 14 * BLOCK], buf[o + 15 * BLOCK],
+        buf[o + 16 * BLOCK], buf[o + 17 * BLOCK], buf[o + 18 * BLOCK], buf[o + 19 * BLOCK],
+        buf[o + 20 * BLOCK], buf[o + 21 * BLOCK], buf[o + 22 * BLOCK], buf[o + 23 * BLOCK],
+        buf[o + 24 * BLOCK], buf[o + 25 * BLOCK], buf[o + 26 * BLOCK], buf[o + 27 * BLOCK],
+        buf[o + 28 * BLOCK], buf[o + 29 * BLOCK], buf[o + 30 * BLOCK],
     )  # fmt: skip
 
 
@@ -463,18 +466,19 @@ def _advance_full_block(buf, dt, n_steps, m):
     for _ in range(n_steps):
         for k in range(m):
             x = (
-                _soa(buf, 0, k), _soa(buf, 1, k), _soa(buf, 2, k), _soa(buf, 3, k),
-                _soa(buf, 4, k), _soa(buf, 5, k), _soa(buf, 6, k), _soa(buf, 7, k),
-                _soa(buf, 8, k), _soa(buf, 9, k), _soa(buf, 10, k), _soa(buf, 11, k),
-                _soa(buf, 12, k), _soa(buf, 13, k), _soa(buf, 14, k), _soa(buf, 15, k),
-                _soa(buf, 16, k),
+                buf[k], buf[k + 1 * BLOCK], buf[k + 2 * BLOCK], buf[k + 3 * BLOCK],
+                buf[k + 4 * BLOCK], buf[k + 5 * BLOCK], buf[k + 6 * BLOCK], buf[k + 7 * BLOCK],
+                buf[k + 8 * BLOCK], buf[k + 9 * BLOCK], buf[k + 10 * BLOCK], buf[k + 11 * BLOCK],
+                buf[k + 12 * BLOCK], buf[k + 13 * BLOCK], buf[k + 14 * BLOCK], buf[k + 15 * BLOCK],
+                buf[k + 16 * BLOCK],
             )  # fmt: skip
-            u = (_soa(buf, _OFF_U, k), _soa(buf, _OFF_U + 1, k), _soa(buf, _OFF_U + 2, k),
-                 _soa(buf, _OFF_U + 3, k))  # fmt: skip
-            w = (_soa(buf, _OFF_W, k), _soa(buf, _OFF_W + 1, k), _soa(buf, _OFF_W + 2, k))
+            ou = _OFF_U * BLOCK + k
+            u = (buf[ou], buf[ou + BLOCK], buf[ou + 2 * BLOCK], buf[ou + 3 * BLOCK])
+            ow = _OFF_W * BLOCK + k
+            w = (buf[ow], buf[ow + BLOCK], buf[ow + 2 * BLOCK])
             y = _full_step(x, u, w, _load_params_soa(buf, k), dt)
             # explicit stores: indexing the tuple with a loop variable would stop vectorisation
-            buf[0 * BLOCK + k] = y[0]
+            buf[k] = y[0]
             buf[1 * BLOCK + k] = y[1]
             buf[2 * BLOCK + k] = y[2]
             buf[3 * BLOCK + k] = y[3]
