@@ -347,3 +347,29 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+def plant_correction(params: VehicleParams | None = None,
+                     compensator: ThrustCompensator | None = None, knots: int = 16,
+                     check_points: int = 2001) -> tuple[tuple[float, ...], tuple[float, float],
+                                                        float]:
+    """The network's per-rotor thrust correction as the plant's knot table
+    (``VehicleParams.thrust_correction_n`` over ``thrust_correction_range_rad_s``).
+
+    Outside the table's speeds the correction is held at the nearest edge (as
+    ``net_vertical_force_n`` does), which is what the plant's table does too.  Returns
+    ``(values, (lo, hi), max_error_n)``; the error of the linear interpolation against the
+    network itself, on a fine grid over the range."""
+    params = params if params is not None else load_vehicle()
+    comp = compensator or default_compensator()
+    lo, hi = comp.speed_range_rad_s
+
+    def correction(w):
+        vss = params.steady_voltage_v(w)
+        return comp.rotor_thrust_n(w) - params.thrust_per_volt2_n * vss * vss
+
+    k = np.linspace(lo, hi, knots)
+    values = correction(k)
+    w = np.linspace(lo, hi, check_points)
+    err = float(np.max(np.abs(np.interp(w, k, values) - correction(w))))
+    return tuple(float(v) for v in values), (float(lo), float(hi)), err

@@ -16,12 +16,16 @@ from fnn.pid import PidConfigError
 from gcs import (
     cmd_bench,
     cmd_fly,
+    cmd_latency,
     cmd_link,
     cmd_monitor,
     cmd_plant,
     cmd_report,
     cmd_sitl,
+    cmd_sweep,
+    cmd_train,
     cmd_vehicle,
+    eval_fnn,
 )
 from gcs import errors as gcs_errors
 
@@ -38,12 +42,16 @@ app.add_typer(cmd_plant.app, name="plant")
 app.add_typer(cmd_bench.app, name="bench")
 app.command("fly")(cmd_fly.fly_command)
 app.command("link")(cmd_link.link)
+app.command("latency")(cmd_latency.latency)
 app.command("status")(cmd_vehicle.status)
 app.add_typer(cmd_vehicle.params_app, name="params")
 app.command("report")(cmd_report.report)
 app.command("sitl")(cmd_sitl.sitl)
 app.command("monitor")(cmd_monitor.monitor)
 app.command("zenoh-router")(cmd_monitor.zenoh_router)
+app.command("train")(cmd_train.train)
+app.command("eval")(eval_fnn.eval_command)
+app.command("sweep")(cmd_sweep.sweep_command)
 
 
 @app.command("demo")

@@ -16,6 +16,14 @@ def report(
     plots: bool = typer.Option(True, "--plots/--no-plots",
                                help="draw missing plots from each run's time series"),
 ) -> None:
-    """Render a metrics table across runs, with their plots linked."""
+    """Render a metrics table across runs, with their plots linked (or, given one ``gcs
+    sweep`` output directory, the sweep's curves)."""
+    from gcs.sweep import is_sweep_dir
+
+    if len(dirs) == 1 and is_sweep_dir(dirs[0]):
+        from gcs.sweep_report import write_sweep_report
+
+        print(write_sweep_report(dirs[0], out))
+        return
     path = write_report(dirs, out, draw_missing_plots=plots)
     print(path)

@@ -69,6 +69,7 @@ class FlyOptions:
     telemetry: object | None = None  # a gcs.telemetry.TelemetryPublisher, or None
     on_tick: Callable[[GroundStation, float], None] | None = None
     stop_after_s: float | None = None  # stop the loop early (tests of killed runs)
+    compensated: bool = False  # the full model's thrust corrected by the chapter 6 network
 
 
 @dataclass
@@ -86,6 +87,8 @@ def _validate(opts: FlyOptions) -> None:
             f"--plant: unknown plant {opts.plant!r}; choose one of {', '.join(MODEL_NAMES)}")
     if not (0.1 <= opts.mass_scale <= 10):
         raise BadInputError(f"mass_scale must be within 0.1..10, got {opts.mass_scale}")
+    if opts.compensated and opts.plant != "full":
+        raise BadInputError("--compensated corrects the full model's thrust curve: use --plant full")
     if opts.latency_ms is not None and not (0 <= opts.latency_ms <= 5000):
         raise BadInputError(f"latency_ms must be within 0..5000, got {opts.latency_ms}")
 
@@ -93,11 +96,21 @@ def _validate(opts: FlyOptions) -> None:
 def vehicle_for(mission: Mission, opts: FlyOptions) -> VehicleParams:
     """The mission's vehicle with the run's variations (mass, motor thrust factors)."""
     params = load_vehicle(mission.vehicle_path())
-    return params.replace(
+    params = params.replace(
         mass_kg=params.mass_kg * opts.mass_scale,
         motor_thrust_factor=tuple(float(f) for f in opts.motor_thrust_factor),
         ground_down_m=mission.ground_down_m,
     )
+    return compensate(params) if opts.compensated else params
+
+
+def compensate(params: VehicleParams) -> VehicleParams:
+    """The plant's thrust curve corrected toward the flight experiment by the chapter 6 network
+    (``fnn.compensation``), as the plant's 16-knot correction table."""
+    from fnn.compensation import plant_correction
+
+    values, speed_range, _ = plant_correction(params)
+    return params.replace(thrust_correction_n=values, thrust_correction_range_rad_s=speed_range)
 
 
 def link_for(mission: Mission, opts: FlyOptions) -> LinkProfile:
@@ -182,52 +195,86 @@ def _wind_for(mission: Mission, seed: int, opts: FlyOptions) -> MissionWind:
 
 
 class _World:
-    """The embedded SITL vehicle and the link, advanced event by event."""
+    """The embedded SITL vehicles (one ``sitl_plant.fleet.Fleet``, physics batched) and one
+    link emulator per vehicle, advanced event by event.  A vehicle's random streams (sensors,
+    link, wind) come from the run seed and its sysid only (``vehicle_seeds``), so a vehicle
+    flies the same whether alone or among others."""
 
-    def __init__(self, mission: Mission, opts: FlyOptions, params: VehicleParams,
+    def __init__(self, entries: list[tuple[int, Mission, VehicleParams]], opts: FlyOptions,
                  profile: LinkProfile, clock: Clock) -> None:
         from fnn.pid import OnboardPid
+        from sitl_plant.fleet import Fleet
         from sitl_plant.vehicle import Vehicle, VehicleConfig
 
-        seeds = np.random.SeedSequence(opts.seed).spawn(3)
-        self.wind = _wind_for(mission, opts.seed, opts)
         model = make_model(opts.plant, thesis_drag=True)
         self.model = model
-        onboard = OnboardPid.for_model(model, params)
-        config = VehicleConfig(model=opts.plant, **_noise_config(opts.sensor_noise))
-        self.vehicle = Vehicle(params, onboard, config, rng=np.random.default_rng(seeds[0]),
-                               wind_factory=lambda *args: self.wind)
-        self.link = LinkEmulator.from_seed(profile, int(seeds[1].generate_state(1)[0]))
+        self.winds: list[MissionWind] = []
+        vehicles, self.links = [], []
+        for sysid, mission, params in entries:
+            vehicle_seed, link_seed = vehicle_seeds(opts.seed, sysid)
+            wind = _wind_for(mission, opts.seed, opts)
+            self.winds.append(wind)
+            onboard = OnboardPid.for_model(model, params)
+            start = mission.start_ned_m
+            config = VehicleConfig(model=opts.plant, system_id=sysid,
+                                   sensor_noise=opts.sensor_noise,
+                                   start_north_m=float(start[0]), start_east_m=float(start[1]))
+            vehicles.append(Vehicle(params, onboard, config,
+                                    rng=np.random.default_rng(vehicle_seed),
+                                    wind_factory=lambda *args, w=wind: w))
+            self.links.append(LinkEmulator.from_seed(profile,
+                                                     int(link_seed.generate_state(1)[0])))
+        self.fleet = Fleet(vehicles)
+        self.vehicles = self.fleet.vehicles
         self.clock = clock
 
-    def set_wind_origin(self, t_s: float) -> None:
-        if hasattr(self.wind, "set_time_origin"):
-            self.wind.set_time_origin(t_s)
+    # the single-vehicle view (``gcs fly`` without a swarm)
+    @property
+    def vehicle(self):
+        return self.vehicles[0]
+
+    @property
+    def link(self) -> LinkEmulator:
+        return self.links[0]
+
+    @property
+    def wind(self) -> MissionWind:
+        return self.winds[0]
+
+    def set_wind_origin(self, t_s: float, index: int = 0) -> None:
+        self.winds[index].set_time_origin(t_s)
 
     def next_event_s(self, next_tick_s: float) -> float:
-        v = self.vehicle
-        nxt = (v._ticks + 1) * v.tick_s  # the end of the next on-board tick
-        due = self.link.next_due_s()
-        return min(nxt, next_tick_s, due if due is not None else math.inf)
+        nxt = min(self.fleet.next_tick_end_s, next_tick_s)  # the end of the next on-board tick
+        for link in self.links:
+            due = link.next_due_s()
+            if due is not None and due < nxt:
+                nxt = due
+        return nxt
 
-    def advance_to(self, t_s: float) -> list[bytes]:
-        """Run the vehicle to ``t_s``, exchange frames; return frames due at the ground."""
-        v = self.vehicle
-        v.step_until(t_s)
-        for f in v.outgoing():
-            self.link.downlink.submit(f, t_s)
-        for f in self.link.uplink.pop_due(t_s):
-            v.handle_frame(f)
-        for f in v.outgoing():  # immediate replies (acks, param values)
-            self.link.downlink.submit(f, t_s)
-        return self.link.downlink.pop_due(t_s)
+    def advance_to(self, t_s: float) -> list[list[bytes]]:
+        """Run the vehicles to ``t_s``, exchange frames; return, per vehicle, the frames due
+        at its ground station."""
+        self.fleet.step_until(t_s)
+        out = []
+        for v, link in zip(self.vehicles, self.links, strict=True):
+            for f in v.outgoing():
+                link.downlink.submit(f, t_s)
+            for f in link.uplink.pop_due(t_s):
+                v.handle_frame(f)
+            for f in v.outgoing():  # immediate replies (acks, param values)
+                link.downlink.submit(f, t_s)
+            out.append(link.downlink.pop_due(t_s))
+        return out
 
 
-def _noise_config(on: bool) -> dict:
-    return {"gyro_noise_rad_s": 0.003, "accel_noise_mps2": 0.02} if on else {}
+def vehicle_seeds(run_seed: int, sysid: int) -> tuple[np.random.SeedSequence, ...]:
+    """(vehicle, link) seed sequences of vehicle ``sysid`` in run ``run_seed``: independent of
+    how many vehicles fly (the gusts come from the mission's gust seed and the run seed)."""
+    return tuple(np.random.SeedSequence(int(run_seed), spawn_key=(int(sysid),)).spawn(2))
 
 
-def _row(station: GroundStation, world: _World | None, t_s: float) -> dict:
+def _row(station: GroundStation, world: _World | None, t_s: float, index: int = 0) -> dict:
     row: dict = {"t_s": t_s, "phase": station.phase.name, "leg_index": station.leg_index}
     est = station.last_estimate
     if est is not None:
@@ -238,7 +285,7 @@ def _row(station: GroundStation, world: _World | None, t_s: float) -> dict:
     row["setpoint_velocity_ned_mps"] = station.setpoint_velocity_ned_mps
     cmd = station.last_command
     if world is not None:
-        v = world.vehicle
+        v = world.vehicles[index]
         tr = v.truth()
         row["truth_position_ned_m"] = tr.position_ned_m
         row["truth_velocity_ned_mps"] = tr.velocity_ned_mps
@@ -247,7 +294,7 @@ def _row(station: GroundStation, world: _World | None, t_s: float) -> dict:
         row["motor_speed_rad_s"] = tr.motor_speed_rad_s
         row["motor_voltage_v"] = v.volts
         row["wind_ned_mps"] = v.wind_ned_mps
-        up, down = world.link.uplink, world.link.downlink
+        up, down = world.links[index].uplink, world.links[index].downlink
         row.update({"link_up_sent": up.sent, "link_up_delivered": up.delivered,
                     "link_down_sent": down.sent, "link_down_delivered": down.delivered,
                     "failsafe_active": int(v.failsafe)})
@@ -286,20 +333,74 @@ def fly(opts: FlyOptions) -> FlightResult:
         from gcs.fly_connect import fly_connected
 
         return fly_connected(mission, opts)
-    params = vehicle_for(mission, opts)
-    profile = link_for(mission, opts)
-    clock: Clock = SimClock() if opts.lockstep else RealTimeClock()
-    model = make_model(opts.plant, thesis_drag=True)
-    controller = make_controller(opts.controller, model, params, opts.mode, opts.controller_file)
-    world = _World(mission, opts, params, profile, clock)
-    uplink_delay = profile.uplink.latency_ms / 1000.0 if opts.predict else 0.0
-    estimator = StateEstimator(EstimatorConfig(predict=opts.predict, uplink_delay_s=uplink_delay))
     out_dir = None
     if opts.write_records:
         out_dir = (Path(opts.out_dir) if opts.out_dir
                    else default_run_dir(mission.name, RealTimeClock().wall_time_s()))
-        out_dir.mkdir(parents=True, exist_ok=True)
+    (craft,), _ = fly_embedded([(1, mission)], opts, [out_dir])
+    return FlightResult(metrics=craft.metrics, out_dir=craft.out_dir, station=craft.station)
+
+
+@dataclass
+class Craft:
+    """One vehicle's side of an embedded flight: its ground station and what it records."""
+
+    index: int
+    sysid: int
+    mission: Mission
+    params: VehicleParams
+    controller: object
+    station: GroundStation
+    out_dir: Path | None
+    tlog: TlogWriter | None
+    records: RecordWriter | None
+    rows: list[dict] = field(default_factory=list)
+    end_s: float = 0.0
+    #: what the flight's JSON reports, filled in when the craft's flight ends
+    snapshot: dict = field(default_factory=dict)
+    metrics: dict = field(default_factory=dict)
+
+
+@dataclass
+class LoopStats:
+    """How the embedded loop kept time: per ground tick, the lag behind its deadline (s,
+    ``clock.now()`` after every station's tick minus the tick's time; ~0 under lockstep)."""
+
+    wall_time_s: float
+    sim_time_s: float
+    tick_lag_s: list[float]
+
+
+def fly_embedded(entries: list[tuple[int, Mission]], opts: FlyOptions,
+                 out_dirs: list[Path | None]) -> tuple[list[Craft], LoopStats]:
+    """Fly ``(sysid, mission)`` pairs at once in one embedded world (one vehicle, link and
+    ground station each); ``gcs fly`` is the one-vehicle case, ``gcs.fly_swarm`` the others."""
+    _validate(opts)
+    profile = link_for(entries[0][1], opts)
+    clock: Clock = SimClock() if opts.lockstep else RealTimeClock()
+    model = make_model(opts.plant, thesis_drag=True)
+    world_entries = [(sysid, mission, vehicle_for(mission, opts)) for sysid, mission in entries]
+    world = _World(world_entries, opts, profile, clock)
     epoch = LOCKSTEP_EPOCH_S if opts.lockstep else RealTimeClock().wall_time_s()
+    crafts = [_make_craft(i, sysid, mission, params, model, opts, profile, clock, world, epoch,
+                          out_dir)
+              for i, ((sysid, mission, params), out_dir)
+              in enumerate(zip(world_entries, out_dirs, strict=True))]
+    stats = _run_embedded(world, crafts, opts, clock)
+    for craft in crafts:
+        craft.metrics = _craft_metrics(craft, opts, profile, stats)
+        _write_outputs(craft, opts, profile)
+    return crafts, stats
+
+
+def _make_craft(index: int, sysid: int, mission: Mission, params: VehicleParams, model,
+                opts: FlyOptions, profile: LinkProfile, clock: Clock, world: _World,
+                epoch: float, out_dir: Path | None) -> Craft:
+    controller = make_controller(opts.controller, model, params, opts.mode, opts.controller_file)
+    uplink_delay = profile.uplink.latency_ms / 1000.0 if opts.predict else 0.0
+    estimator = StateEstimator(EstimatorConfig(predict=opts.predict, uplink_delay_s=uplink_delay))
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
     tlog = TlogWriter(out_dir / TLOG_NAME, lambda: epoch + clock.now()) if out_dir else None
     telemetry = opts.telemetry
 
@@ -313,81 +414,125 @@ def fly(opts: FlyOptions) -> FlightResult:
 
     def on_phase(phase: Phase, t: float) -> None:
         if phase == Phase.LEG and station.first_leg_start_s == t:
-            world.set_wind_origin(t)
+            world.set_wind_origin(t, index)
         if telemetry is not None:
-            telemetry.publish_mission(1, phase.name, leg_index=station.leg_index, t_s=t)
+            telemetry.publish_mission(sysid, phase.name, leg_index=station.leg_index, t_s=t)
 
-    station = GroundStation(mission, controller, params, StationConfig(mode=opts.mode),
+    station = GroundStation(mission, controller, params,
+                            StationConfig(mode=opts.mode, target_system=sysid),
                             estimator=estimator, on_frame_in=on_in,
                             on_frame_out=on_in, on_message=on_message, on_phase=on_phase)
-    rows: list[dict] = []
     records = RecordWriter(out_dir, clock, flush_period_s=0.5) if out_dir else None
+    return Craft(index, sysid, mission, params, controller, station, out_dir, tlog, records)
+
+
+def _run_embedded(world: _World, crafts: list[Craft], opts: FlyOptions,
+                  clock: Clock) -> LoopStats:
+    """The event loop: vehicles, links and every ground station's 50 Hz tick."""
+    telemetry = opts.telemetry
     wall0 = time.perf_counter()
-    period = 1.0 / station.config.rate_hz
+    period = 1.0 / crafts[0].station.config.rate_hz
     next_tick = period
-    stop_at = mission.duration_s if opts.stop_after_s is None else opts.stop_after_s
+    stop_at = (max(c.mission.duration_s for c in crafts) if opts.stop_after_s is None
+               else opts.stop_after_s)
+    flying = list(crafts)
+    lags: list[float] = []
+    t = 0.0
     try:
-        if records is not None:
-            records.open()
-        t = 0.0
-        while not station.finished and t < stop_at + 1e-9:
+        for c in crafts:
+            if c.records is not None:
+                c.records.open()
+        while flying and t < stop_at + 1e-9:
             t = world.next_event_s(next_tick)
             clock.sleep_until(t)
-            frames = world.advance_to(t)
-            if frames:
-                station.on_frames(frames, t)
+            per_vehicle = world.advance_to(t)
+            for c in flying:
+                frames = per_vehicle[c.index]
+                if frames:
+                    c.station.on_frames(frames, t)
             if t >= next_tick - 1e-12:
-                for f in station.tick(t):
-                    world.link.uplink.submit(f, t)
+                for c in flying:
+                    _ground_tick(c, world, t, telemetry, opts)
                 next_tick += period
-                row = _row(station, world, t)
-                rows.append(row)
-                if records is not None:
-                    records.write_row(row)
-                if telemetry is not None:
-                    _publish_state(telemetry, station, world, t)
-                if opts.on_tick is not None:
-                    opts.on_tick(station, t)
+                lags.append(clock.now() - t)
+                done = [c for c in flying if c.station.finished]
+                for c in done:
+                    _end_craft(c, world, t)
+                flying = [c for c in flying if not c.station.finished]
+        for c in flying:
+            _end_craft(c, world, t)
     finally:
-        if tlog is not None:
-            tlog.close()
-        if records is not None:
-            records.close(clean=True)
-    wall = time.perf_counter() - wall0
-    sim_t = t
-    flog = _flight_log(rows, station, params)
-    m = compute_metrics(flog, mission).to_dict()
-    metrics = {
-        "mission": mission.name, "controller": opts.controller, "mode": opts.mode,
+        for c in crafts:
+            if c.tlog is not None:
+                c.tlog.close()
+            if c.records is not None:
+                c.records.close(clean=True)
+    return LoopStats(time.perf_counter() - wall0, t, lags)
+
+
+def _ground_tick(c: Craft, world: _World, t: float, telemetry, opts: FlyOptions) -> None:
+    link = world.links[c.index]
+    for f in c.station.tick(t):
+        link.uplink.submit(f, t)
+    row = _row(c.station, world, t, c.index)
+    c.rows.append(row)
+    if c.records is not None:
+        c.records.write_row(row)
+    if telemetry is not None:
+        _publish_state(telemetry, c.station, world, t, c.index, c.sysid)
+    if opts.on_tick is not None:
+        opts.on_tick(c.station, t)
+
+
+def _end_craft(c: Craft, world: _World, t: float) -> None:
+    """The craft's flight is over at ``t``: freeze what its metrics report about the world."""
+    c.end_s = t
+    v = world.vehicles[c.index]
+    c.snapshot = {"link": _link_summary(world.links[c.index], t),
+                  "vehicle_counters": {k: n for k, n in v.counters.items() if n}}
+
+
+def _craft_metrics(c: Craft, opts: FlyOptions, profile: LinkProfile, stats: LoopStats) -> dict:
+    station, sim_t, wall = c.station, c.end_s, stats.wall_time_s
+    flog = _flight_log(c.rows, station, c.params)
+    m = compute_metrics(flog, c.mission).to_dict()
+    return {
+        "mission": c.mission.name, "controller": opts.controller, "mode": opts.mode,
         "plant": opts.plant, "link_profile": profile.name, "seed": opts.seed,
         **m,
         "sim_time_s": round(sim_t, 6),
         "wall_time_s": wall,
-        "realtime_factor": sim_t / wall if wall > 0 else None,
+        "realtime_factor": stats.sim_time_s / wall if wall > 0 else None,
         "control_rate_hz": station.ticks / sim_t if sim_t > 0 else 0.0,
         "failsafe_events": station.failsafe_events,
-        "link": _link_summary(world.link, t),
-        "vehicle_counters": {k: v for k, v in world.vehicle.counters.items() if v},
+        **c.snapshot,
     }
-    if out_dir is not None:
-        run = RunInfo(mission=mission.name, controller=opts.controller, mode=opts.mode,
+
+
+def _write_outputs(c: Craft, opts: FlyOptions, profile: LinkProfile) -> None:
+    metrics = c.metrics
+    if c.out_dir is not None:
+        run = RunInfo(mission=c.mission.name, controller=opts.controller, mode=opts.mode,
                       plant=opts.plant, link=profile.name, seed=opts.seed)
-        write_metrics_json(out_dir, {k: v for k, v in metrics.items()
-                                     if k not in WALL_CLOCK_FIELDS}, run=run)
-        (out_dir / "timing.json").write_text(json.dumps(
+        write_metrics_json(c.out_dir, {k: v for k, v in metrics.items()
+                                       if k not in WALL_CLOCK_FIELDS}, run=run)
+        (c.out_dir / "timing.json").write_text(json.dumps(
             {k: metrics[k] for k in WALL_CLOCK_FIELDS}, indent=2))
-        _plots(out_dir, flog, mission)
-    if opts.save_adapted is not None and hasattr(controller, "save_adapted"):
-        controller.save_adapted(opts.save_adapted)
-    return FlightResult(metrics=metrics, out_dir=out_dir, station=station)
+        _plots(c.out_dir, _flight_log(c.rows, c.station, c.params), c.mission)
+    if opts.save_adapted is not None and hasattr(c.controller, "save_adapted"):
+        path = Path(opts.save_adapted)
+        if c.index > 0:  # one file per vehicle of a swarm: name.sysidK.ext
+            path = path.with_name(f"{path.stem}.sysid{c.sysid}{path.suffix}")
+        c.controller.save_adapted(path)
 
 
-def _publish_state(telemetry, station: GroundStation, world: _World, t: float) -> None:
+def _publish_state(telemetry, station: GroundStation, world: _World, t: float,
+                   index: int = 0, sysid: int = 1) -> None:
     est = station.last_estimate
     if est is not None:
-        telemetry.publish_state(1, est, wind_ned_mps=world.vehicle.wind_ned_mps,
+        telemetry.publish_state(sysid, est, wind_ned_mps=world.vehicles[index].wind_ned_mps,
                                 phase=station.phase.name)
-    telemetry.publish_link(1, lambda: world.link.counters(t))  # built only when due (1 Hz)
+    telemetry.publish_link(sysid, lambda: world.links[index].counters(t))
 
 
 def _flight_log(rows: list[dict], station: GroundStation, params: VehicleParams) -> FlightLog:

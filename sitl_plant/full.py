@@ -50,6 +50,7 @@ def rotor_thrust_n(omega: np.ndarray, p: VehicleParams) -> np.ndarray:
     else:
         vss = p.steady_voltage_v(omega)
         f0 = p.thrust_per_volt2_n * vss * vss
+    f0 = f0 + p.thrust_correction_at(omega)
     return f0 * np.asarray(p.motor_thrust_factor)
 
 

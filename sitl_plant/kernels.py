@@ -58,7 +58,9 @@ _PARAM_NAMES = (
     "tf3",
     "tf4",
     "thesis_drag",
-)
+    "corr_lo",
+    "corr_hi",
+) + tuple(f"corr_{i}" for i in range(16))
 (
     MASS,
     ARM,
@@ -91,7 +93,11 @@ _PARAM_NAMES = (
     TF3,
     TF4,
     THESIS_DRAG,
-) = range(len(_PARAM_NAMES))
+    CORR_LO,
+    CORR_HI,
+) = range(len(_PARAM_NAMES) - 16)
+CORR0 = CORR_HI + 1  # the 16 correction knots follow
+N_CORR = 16
 GROUND_DAMPING = 50.0
 FULL_SIZE = 17
 THESIS_SIZE = 16
@@ -128,10 +134,25 @@ def pack_params(p: VehicleParams, thesis_drag: bool = False) -> np.ndarray:
         values[f"s{i + 1}"] = s
     for i, f in enumerate(p.motor_thrust_factor):
         values[f"tf{i + 1}"] = f
+    if len(p.thrust_correction_n) != N_CORR:
+        raise ValueError(f"thrust_correction_n must hold {N_CORR} values")
+    for i, c in enumerate(p.thrust_correction_n):
+        values[f"corr_{i}"] = c
+    values["corr_lo"], values["corr_hi"] = p.thrust_correction_range_rad_s
     return np.array([values[n] for n in _PARAM_NAMES], dtype=np.float64)
 
 
 _OPTS = dict(cache=True, fastmath=False, error_model="numpy", boundscheck=False)
+
+
+@njit(inline="always", **_OPTS)
+def _correction(omega, P):
+    """``VehicleParams.thrust_correction_at``: linear between 16 knots, held outside."""
+    lo, hi = P[CORR_LO], P[CORR_HI]
+    x = (min(max(omega, lo), hi) - lo) / (hi - lo) * (N_CORR - 1)
+    i = min(int(x), N_CORR - 2)
+    a = P[CORR0 + i]
+    return a + (x - i) * (P[CORR0 + i + 1] - a)
 
 
 @njit(inline="always", **_OPTS)
@@ -177,6 +198,11 @@ def _full_rhs(x, u, wind, P):
         f2 = P[KV] * s2 * s2
         f3 = P[KV] * s3 * s3
         f4 = P[KV] * s4 * s4
+    if P[CORR_HI] > P[CORR_LO]:
+        f1 += _correction(o1, P)
+        f2 += _correction(o2, P)
+        f3 += _correction(o3, P)
+        f4 += _correction(o4, P)
     f1 *= P[TF1]
     f2 *= P[TF2]
     f3 *= P[TF3]
@@ -442,7 +468,7 @@ _OFF_U = FULL_SIZE
 _OFF_W = _OFF_U + 4
 _OFF_P = _OFF_W + 3
 _ROWS = _OFF_P + _NP
-assert _NP == 31, "update _load_params_soa when the packed parameter layout changes"
+assert _NP == 49, "update _load_params_soa when the packed parameter layout changes"
 
 
 @njit(inline="always", **_OPTS)
@@ -456,7 +482,12 @@ def _load_params_soa(buf, k):
         buf[o + 16 * BLOCK], buf[o + 17 * BLOCK], buf[o + 18 * BLOCK], buf[o + 19 * BLOCK],
         buf[o + 20 * BLOCK], buf[o + 21 * BLOCK], buf[o + 22 * BLOCK], buf[o + 23 * BLOCK],
         buf[o + 24 * BLOCK], buf[o + 25 * BLOCK], buf[o + 26 * BLOCK], buf[o + 27 * BLOCK],
-        buf[o + 28 * BLOCK], buf[o + 29 * BLOCK], buf[o + 30 * BLOCK],
+        buf[o + 28 * BLOCK], buf[o + 29 * BLOCK], buf[o + 30 * BLOCK], buf[o + 31 * BLOCK],
+        buf[o + 32 * BLOCK], buf[o + 33 * BLOCK], buf[o + 34 * BLOCK], buf[o + 35 * BLOCK],
+        buf[o + 36 * BLOCK], buf[o + 37 * BLOCK], buf[o + 38 * BLOCK], buf[o + 39 * BLOCK],
+        buf[o + 40 * BLOCK], buf[o + 41 * BLOCK], buf[o + 42 * BLOCK], buf[o + 43 * BLOCK],
+        buf[o + 44 * BLOCK], buf[o + 45 * BLOCK], buf[o + 46 * BLOCK], buf[o + 47 * BLOCK],
+        buf[o + 48 * BLOCK],
     )  # fmt: skip
 
 

@@ -51,6 +51,12 @@ class VehicleParams:
     # Per-motor thrust factors (1.0 = nominal); a degraded motor is e.g. 0.9.
     motor_thrust_factor: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
     ground_down_m: float = 0.0
+    # An additive correction of each rotor's static thrust: values at CORRECTION_KNOTS evenly
+    # spaced rotor speeds over thrust_correction_range_rad_s = (lo, hi), linear in between,
+    # held at the end values outside; (0, 0) = off.  The chapter 6 neural compensation
+    # (``gcs fly --compensated``) fills it from the network's curve.
+    thrust_correction_n: tuple[float, ...] = (0.0,) * 16
+    thrust_correction_range_rad_s: tuple[float, float] = (0.0, 0.0)
     extra: dict = field(default_factory=dict, compare=False, hash=False)
 
     # ---- derived constants of the seed's equations -------------------------------------------
@@ -124,12 +130,29 @@ class VehicleParams:
         clockwise, i.e. a positive FRD yaw torque), -1 for clockwise."""
         return tuple(1.0 if c else -1.0 for c in self.rotor_spin_ccw)
 
+    def thrust_correction_at(self, omega_rad_s):
+        """The additive per-rotor thrust correction at ``omega_rad_s`` (0 when off)."""
+        import numpy as np
+
+        lo, hi = self.thrust_correction_range_rad_s
+        w = np.asarray(omega_rad_s, dtype=float)
+        if hi <= lo:
+            return np.zeros_like(w)
+        knots = np.linspace(lo, hi, len(self.thrust_correction_n))
+        return np.interp(w, knots, np.asarray(self.thrust_correction_n, dtype=float))
+
     def replace(self, **changes) -> VehicleParams:
         return dataclasses.replace(self, **changes)
 
 
 _FIELDS = {f.name: f for f in dataclasses.fields(VehicleParams) if f.name != "extra"}
-_TUPLE4 = ("rotor_spin_ccw", "motor_thrust_factor")
+#: tuple fields: name -> (length, element type)
+_TUPLES = {
+    "rotor_spin_ccw": (4, bool),
+    "motor_thrust_factor": (4, float),
+    "thrust_correction_n": (16, float),
+    "thrust_correction_range_rad_s": (2, float),
+}
 _POSITIVE = (
     "mass_kg",
     "arm_length_m",
@@ -162,12 +185,14 @@ def params_from_dict(data: dict, source: str = "<dict>") -> VehicleParams:
         if key not in _FIELDS:
             extra[key] = value
             continue
-        if key in _TUPLE4:
-            if not isinstance(value, list | tuple) or len(value) != 4:
-                raise PlantConfigError(f"{source}: {key} must be a list of 4 values", key)
-            kwargs[key] = tuple(bool(v) for v in value) if key == "rotor_spin_ccw" else tuple(
-                float(v) for v in value
-            )
+        if key in _TUPLES:
+            size, kind = _TUPLES[key]
+            if not isinstance(value, list | tuple) or len(value) != size:
+                raise PlantConfigError(f"{source}: {key} must be a list of {size} values", key)
+            try:
+                kwargs[key] = tuple(kind(v) for v in value)
+            except (TypeError, ValueError):
+                raise PlantConfigError(f"{source}: {key} must hold numbers", key) from None
         elif key in ("name", "thrust_law"):
             kwargs[key] = str(value)
         elif key == "axial_inflow":

@@ -62,6 +62,14 @@ class TorchFullModel:
         else:
             vss = p.motor_quad_v_s2 * omega * omega + p.motor_speed_constant_v_s_per_rad * omega
             f0 = p.thrust_per_volt2_n * vss * vss
+        lo, hi = p.thrust_correction_range_rad_s
+        if hi > lo:  # linear interpolation between the knots (VehicleParams.thrust_correction_at)
+            values = torch.tensor(p.thrust_correction_n, dtype=omega.dtype, device=omega.device)
+            n = values.shape[0]
+            x = (torch.clamp(omega, lo, hi) - lo) / (hi - lo) * (n - 1)
+            i = torch.clamp(torch.floor(x).long(), 0, n - 2)
+            frac = x - i.to(omega.dtype)
+            f0 = f0 + values[i] + frac * (values[i + 1] - values[i])
         return f0 * self._thrust_factor
 
     def derivative(self, x: torch.Tensor, u: torch.Tensor,

@@ -10,10 +10,24 @@ Modes are reported as PX4 does (autopilot MAV_AUTOPILOT_PX4, custom_mode = main 
 so that MAVSDK decodes them; setpoints drive the vehicle in OFFBOARD mode.  The on-board
 controller (``sitl_plant.control_types.OnboardController``) is injected; without one only motor
 setpoints (and disarmed idling) are possible.  See docs/VEHICLE.md for the full interface.
+
+Sensors (``sitl_plant.sensors``) stand between the plant and the telemetry: LOCAL_POSITION_NED,
+GLOBAL_POSITION_INT and ATTITUDE(_QUATERNION) report the motion-capture sensor, HIGHRES_IMU and
+ATTITUDE's body rates the IMU (noise + bias, specific force), ACTUATOR_OUTPUT_STATUS the motor
+speed sensor, SYS_STATUS / BATTERY_STATUS the battery model.  Each sensor has its own Generator
+spawned from the injected one; ``VehicleConfig.sensor_noise=False`` zeroes every noise and bias,
+so the telemetry equals the truth at each sensor's sample instant.  The on-board loops (the
+injected controller, supervision, missions) read the ground truth, not the sensors: a SITL
+short-cut for the estimator a real autopilot would run, documented in docs/VEHICLE.md.
+
+The on-board tick has two halves, ``before_physics()`` (supervision, controller -> volts,
+wind) and ``after_physics()`` (truth, sensors, telemetry), so that ``sitl_plant.fleet.Fleet``
+can step many vehicles' physics in one batched kernel call between them.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections.abc import Callable
@@ -24,6 +38,7 @@ from typing import Protocol
 import numpy as np
 
 from links import mavlink as mv
+from sitl_plant import kernels
 from sitl_plant.control_types import (
     AttitudeTarget,
     MotorTarget,
@@ -37,6 +52,21 @@ from sitl_plant.firmware_params import STREAM_PARAMS, ParamTable, build_specs
 from sitl_plant.model import Truth
 from sitl_plant.params import VehicleParams
 from sitl_plant.plant import Plant, make_model
+from sitl_plant.sensors import (
+    Battery,
+    BatteryConfig,
+    BatteryReading,
+    Imu,
+    ImuConfig,
+    ImuReading,
+    Mocap,
+    MocapConfig,
+    MocapReading,
+    MotorSpeedConfig,
+    MotorSpeedReading,
+    MotorSpeedSensor,
+    PlantSample,
+)
 
 log = logging.getLogger(__name__)
 
@@ -133,9 +163,16 @@ class VehicleConfig:
     signing_key: bytes | None = None
     #: armed in POSCTL / LOITER, a fresh setpoint switches to OFFBOARD (for simple GCS loops)
     offboard_on_setpoint: bool = False
-    gyro_noise_rad_s: float = 0.0
-    accel_noise_mps2: float = 0.0
     heartbeat_rate_hz: float = 1.0
+    #: False: every sensor's noise and bias are zero (telemetry = truth at the sample instants)
+    sensor_noise: bool = True
+    imu: ImuConfig = ImuConfig()
+    mocap: MocapConfig = MocapConfig()
+    motor_speed: MotorSpeedConfig = MotorSpeedConfig()
+    battery: BatteryConfig = BatteryConfig()
+    #: where the vehicle stands at boot, on the ground (NED from home, m)
+    start_north_m: float = 0.0
+    start_east_m: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("physics_rate_hz", "onboard_rate_hz", "heartbeat_rate_hz"):
@@ -147,6 +184,28 @@ class VehicleConfig:
         for name in ("system_id", "component_id"):
             if not 1 <= getattr(self, name) <= 255:
                 raise PlantConfigError(f"{name} must be 1..255", name)
+        for name in ("start_north_m", "start_east_m"):
+            if not math.isfinite(getattr(self, name)):
+                raise PlantConfigError(f"{name} must be finite", name)
+
+    def sensor_configs(self) -> tuple[ImuConfig, MocapConfig, MotorSpeedConfig, BatteryConfig]:
+        """The sensors' configs as flown: with ``sensor_noise`` off, noise and bias zeroed."""
+        if self.sensor_noise:
+            return self.imu, self.mocap, self.motor_speed, self.battery
+        zero3 = (0.0, 0.0, 0.0)
+        return (
+            dataclasses.replace(self.imu, gyro_noise_rad_s=0.0, gyro_bias_rad_s=zero3,
+                                gyro_bias_walk_rad_s_per_sqrt_s=0.0, accel_noise_mps2=0.0,
+                                accel_bias_mps2=zero3, accel_bias_walk_mps2_per_sqrt_s=0.0),
+            dataclasses.replace(self.mocap, position_noise_m=0.0, attitude_noise_rad=0.0),
+            dataclasses.replace(self.motor_speed, noise_rad_s=0.0),
+            dataclasses.replace(self.battery, voltage_noise_v=0.0),
+        )
+
+
+#: the order in which the sensors' Generators are spawned from the vehicle's (fixed: a
+#: vehicle's noise depends on its seed only)
+SENSOR_STREAMS = ("imu", "mocap", "mocap_velocity", "motor_speed", "battery")
 
 
 @dataclass
@@ -227,7 +286,8 @@ class Vehicle:
         self._substeps = max(1, int(round(ratio)))
         self.physics_dt_s = 1.0 / self.config.physics_rate_hz
         self.tick_s = self._substeps * self.physics_dt_s
-        x0 = self.model.initial_state(params, position_ned_m=(0.0, 0.0, params.ground_down_m))
+        x0 = self.model.initial_state(params, position_ned_m=(
+            self.config.start_north_m, self.config.start_east_m, params.ground_down_m))
         self.plant = Plant(self.model, params, x0, dt_s=self.physics_dt_s)
         self._ticks = 0
         self.counters: dict[str, int] = dict.fromkeys(VEHICLE_COUNTERS, 0)
@@ -246,13 +306,12 @@ class Vehicle:
         self._setpoint: Target | None = None
         self._setpoint_t = -math.inf
         self.volts = np.zeros(4)
+        self._packed_plant: Plant | None = None
+        self._packed = np.zeros(0)
         # sensors, battery
         self._truth = self.plant.truth()
-        self._prev_vel = np.zeros(3)
-        self.accel_frd_mps2 = np.array([0.0, 0.0, -params.gravity_mps2])
-        self.gyro_frd_rad_s = np.zeros(3)
-        self.battery_current_a = 0.0
-        self.battery_consumed_mah = 0.0
+        self._prev_vel = np.array(self._truth.velocity_ned_mps, dtype=float)
+        self._build_sensors()
         # mission
         self.mission: list[dict] = []
         self.mission_current = 0
@@ -305,13 +364,41 @@ class Vehicle:
         return bool(t.position_ned_m[2] >= self.plant.params.ground_down_m - GROUND_TOLERANCE_M
                     and abs(t.velocity_ned_mps[2]) < 0.3)
 
+    @property
+    def substeps(self) -> int:
+        """Physics steps per on-board tick."""
+        return self._substeps
+
+    @property
+    def next_tick_end_s(self) -> float:
+        return (self._ticks + 1) * self.tick_s
+
+    @property
+    def packed_params(self) -> np.ndarray:
+        """The plant's parameters packed for ``sitl_plant.kernels`` (rebuilt with the plant)."""
+        if self._packed_plant is not self.plant:
+            drag = bool(getattr(self.plant.model, "with_drag", False))
+            self._packed = kernels.pack_params(self.plant.params, thesis_drag=drag)
+            self._packed_plant = self.plant
+        return self._packed
+
     # ---- the on-board tick --------------------------------------------------------------------
     def _tick(self) -> None:
+        volts, wind = self.before_physics()
+        self.plant.step(volts, wind, self._substeps)
+        self.after_physics()
+
+    def before_physics(self) -> tuple[np.ndarray, np.ndarray]:
+        """First half of a tick: supervision, on-board controller; returns (volts, wind NED)
+        to hold over the tick's ``substeps`` physics steps of ``physics_dt_s``."""
         t = self.t_s
         self._supervise(t)
         self.volts = self._motor_command(t)
         self._wind_now = np.asarray(self._wind.velocity_ned_mps(t), dtype=float)
-        self.plant.step(self.volts, self._wind_now, self._substeps)
+        return self.volts, self._wind_now
+
+    def after_physics(self) -> None:
+        """Second half of a tick, once ``self.plant`` holds the state at the tick's end."""
         self._ticks += 1
         self._truth = self.plant.truth()
         self._sample_sensors()
@@ -368,25 +455,61 @@ class Vehicle:
             return np.zeros(4)
         return np.clip(volts, 0.0, vmax)
 
+    def _build_sensors(self) -> None:
+        imu, mocap, motor, battery = self.config.sensor_configs()
+        battery = dataclasses.replace(battery, capacity_mah=self.params.get("BAT_CAPACITY"))
+        rngs = dict(zip(SENSOR_STREAMS, self.rng.spawn(len(SENSOR_STREAMS)), strict=True))
+        self.imu = Imu(imu, rngs["imu"])
+        self.mocap = Mocap(mocap, rngs["mocap"])
+        self._mocap_velocity_rng = rngs["mocap_velocity"]
+        #: velocity noise of a motion-capture system that differentiates its positions
+        self.mocap_velocity_noise_mps = math.sqrt(2.0) * mocap.position_noise_m * mocap.rate_hz
+        self.motor_speed_sensor = MotorSpeedSensor(motor, rngs["motor_speed"])
+        self.battery = Battery(battery, self.plant.params, rngs["battery"])
+        self.imu_reading: ImuReading
+        self.mocap_reading: MocapReading
+        self.mocap_velocity_ned_mps = np.zeros(3)
+        self.motor_speed_reading: MotorSpeedReading
+        self.battery_reading: BatteryReading
+        self._sample_sensors()  # every reading exists from t = 0
+
     def _sample_sensors(self) -> None:
+        """Feed the sensors the state at the end of the tick.  The specific force is the mean
+        over the tick (delta-v / dt - g, in body axes at the tick's end), as an IMU's
+        delta-velocity output gives it.  Sensors faster than the on-board rate sample once per
+        tick."""
         tr = self._truth
         p = self.plant.params
-        vel = tr.velocity_ned_mps
+        vel = np.asarray(tr.velocity_ned_mps, dtype=float)
         acc_ned = (vel - self._prev_vel) / self.tick_s
         acc_ned[2] -= p.gravity_mps2
         self._prev_vel = vel
         f_frd = _quat_to_rot(tr.quaternion).T @ acc_ned
-        gyro = tr.rates_frd_rad_s
-        if self.config.accel_noise_mps2 > 0:
-            f_frd = f_frd + self.rng.normal(0.0, self.config.accel_noise_mps2, 3)
-        if self.config.gyro_noise_rad_s > 0:
-            gyro = gyro + self.rng.normal(0.0, self.config.gyro_noise_rad_s, 3)
-        self.accel_frd_mps2, self.gyro_frd_rad_s = f_frd, gyro
-        # battery: power drawn by the motors, I_m = (V - k_e Omega) / R, at the pack voltage
-        i_motor = np.maximum(0.0, (self.volts - p.motor_speed_constant_v_s_per_rad
-                                   * tr.motor_speed_rad_s) / p.motor_resistance_ohm)
-        self.battery_current_a = float(self.volts @ i_motor) / p.max_motor_voltage_v
-        self.battery_consumed_mah += self.battery_current_a * self.tick_s / 3.6
+        sample = PlantSample(self.t_s, tr, f_frd, self.volts)
+        r = self.imu.update(sample)
+        if r is not None:
+            self.imu_reading = r
+        r = self.mocap.update(sample)
+        if r is not None:
+            self.mocap_reading = r
+            self.mocap_velocity_ned_mps = vel.copy()
+            if self.mocap_velocity_noise_mps > 0:
+                self.mocap_velocity_ned_mps += (self.mocap_velocity_noise_mps
+                                                * self._mocap_velocity_rng.normal(size=3))
+        r = self.motor_speed_sensor.update(sample)
+        if r is not None:
+            self.motor_speed_reading = r
+        r = self.battery.update(sample)
+        if r is not None:
+            self.battery_reading = r
+
+    @property
+    def battery_current_a(self) -> float:
+        return self.battery_reading.current_a
+
+    @property
+    def battery_consumed_mah(self) -> float:
+        return self.battery.drawn_mah
 
     # ---- supervision: failsafe, takeoff / land / mission progress -----------------------------
     def _supervise(self, t: float) -> None:
@@ -849,6 +972,9 @@ class Vehicle:
             new = self.params.vehicle_params(self.base_params)
             self.plant = Plant(self.model, new, self.plant.x, dt_s=self.physics_dt_s,
                                t_s=self.plant.t_s)
+            self.battery.params = new
+        elif name == "BAT_CAPACITY":
+            self.battery.config = dataclasses.replace(self.battery.config, capacity_mah=v)
         elif name.startswith("SR_"):
             self._next_due.pop(name, None)
             self._update_stream_rates()
@@ -1071,42 +1197,46 @@ class Vehicle:
 
     def _emit_stream(self, msg: str, t: float) -> None:
         tr = self._truth
-        ms = int(t * 1000) & 0xFFFFFFFF
         us = int(t * 1e6)
         p = self.plant.params
+        mc = self.mocap_reading
+        mc_ms = int(round(mc.t_s * 1000)) & 0xFFFFFFFF
         if msg == "ATTITUDE":
-            r, pi, y = (float(v) for v in tr.euler_rad)
-            pr, qr, rr = (float(v) for v in tr.rates_frd_rad_s)
-            self._emit(msg, time_boot_ms=ms, roll=r, pitch=pi, yaw=y, rollspeed=pr,
+            r, pi, y = (float(v) for v in mc.euler_rad)
+            pr, qr, rr = (float(v) for v in self.imu_reading.gyro_frd_rad_s)
+            self._emit(msg, time_boot_ms=mc_ms, roll=r, pitch=pi, yaw=y, rollspeed=pr,
                        pitchspeed=qr, yawspeed=rr)
         elif msg == "ATTITUDE_QUATERNION":
-            q = [float(v) for v in tr.quaternion]
-            pr, qr, rr = (float(v) for v in tr.rates_frd_rad_s)
-            self._emit(msg, time_boot_ms=ms, q1=q[0], q2=q[1], q3=q[2], q4=q[3], rollspeed=pr,
-                       pitchspeed=qr, yawspeed=rr, repr_offset_q=[0.0, 0.0, 0.0, 0.0])
+            q = [float(v) for v in mc.quaternion]
+            pr, qr, rr = (float(v) for v in self.imu_reading.gyro_frd_rad_s)
+            self._emit(msg, time_boot_ms=mc_ms, q1=q[0], q2=q[1], q3=q[2], q4=q[3],
+                       rollspeed=pr, pitchspeed=qr, yawspeed=rr,
+                       repr_offset_q=[0.0, 0.0, 0.0, 0.0])
         elif msg == "LOCAL_POSITION_NED":
-            n, e, d = (float(v) for v in tr.position_ned_m)
-            vn, ve, vd = (float(v) for v in tr.velocity_ned_mps)
-            self._emit(msg, time_boot_ms=ms, x=n, y=e, z=d, vx=vn, vy=ve, vz=vd)
+            n, e, d = (float(v) for v in mc.position_ned_m)
+            vn, ve, vd = (float(v) for v in self.mocap_velocity_ned_mps)
+            self._emit(msg, time_boot_ms=mc_ms, x=n, y=e, z=d, vx=vn, vy=ve, vz=vd)
         elif msg == "GLOBAL_POSITION_INT":
-            n, e, d = (float(v) for v in tr.position_ned_m)
+            n, e, d = (float(v) for v in mc.position_ned_m)
             lat, lon = self._ne_to_latlon(n, e)
-            vn, ve, vd = (float(v) for v in tr.velocity_ned_mps)
-            hdg = math.degrees(float(tr.euler_rad[2])) % 360.0
+            vn, ve, vd = (float(v) for v in self.mocap_velocity_ned_mps)
+            hdg = math.degrees(float(mc.euler_rad[2])) % 360.0
             i32 = (-2**31, 2**31 - 1)
             i16 = (-2**15, 2**15 - 1)
-            self._emit(msg, time_boot_ms=ms, lat=_clamp_int(lat * 1e7, *i32),
+            self._emit(msg, time_boot_ms=mc_ms, lat=_clamp_int(lat * 1e7, *i32),
                        lon=_clamp_int(lon * 1e7, *i32),
                        alt=_clamp_int((self.config.home_alt_m - d) * 1000, *i32),
                        relative_alt=_clamp_int(-d * 1000, *i32),
                        vx=_clamp_int(vn * 100, *i16), vy=_clamp_int(ve * 100, *i16),
                        vz=_clamp_int(vd * 100, *i16), hdg=_clamp_int(hdg * 100, 0, 35999))
         elif msg == "HIGHRES_IMU":
-            a, g = self.accel_frd_mps2, self.gyro_frd_rad_s
+            imu = self.imu_reading
+            a, g = imu.accel_frd_mps2, imu.gyro_frd_rad_s
             mag = _quat_to_rot(np.asarray(tr.quaternion, dtype=float)).T @ MAG_FIELD_NED_GAUSS
             alt = self.config.home_alt_m - float(tr.position_ned_m[2])
             pressure_hpa = 1013.25 * (1.0 - 2.25577e-5 * alt) ** 5.25588
-            self._emit(msg, time_usec=us, xacc=float(a[0]), yacc=float(a[1]), zacc=float(a[2]),
+            self._emit(msg, time_usec=int(round(imu.t_s * 1e6)), xacc=float(a[0]),
+                       yacc=float(a[1]), zacc=float(a[2]),
                        xgyro=float(g[0]), ygyro=float(g[1]), zgyro=float(g[2]),
                        xmag=float(mag[0]), ymag=float(mag[1]), zmag=float(mag[2]),
                        abs_pressure=float(pressure_hpa), diff_pressure=0.0, pressure_alt=alt,
@@ -1120,7 +1250,7 @@ class Vehicle:
         elif msg == "ACTUATOR_OUTPUT_STATUS":
             act = [0.0] * 32
             act[0:4] = [float(v) for v in self.volts]
-            act[4:8] = [float(w) for w in tr.motor_speed_rad_s]
+            act[4:8] = [float(w) for w in self.motor_speed_reading.motor_speed_rad_s]
             self._emit(msg, time_usec=us, active=8, actuator=act)
         elif msg == "SYS_STATUS":
             sensors = (mv.MAV_SYS_STATUS_SENSOR_3D_GYRO | mv.MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -1134,18 +1264,19 @@ class Vehicle:
             self._emit(msg, onboard_control_sensors_present=sensors,
                        onboard_control_sensors_enabled=sensors,
                        onboard_control_sensors_health=sensors, load=0,
-                       voltage_battery=_clamp_int(p.max_motor_voltage_v * 1000, 0, 65534),
+                       voltage_battery=_clamp_int(self.battery_reading.voltage_v * 1000, 0,
+                                                  65534),
                        current_battery=_clamp_int(self.battery_current_a * 100, -1, 32767),
                        battery_remaining=self._battery_remaining_pct(),
                        drop_rate_comm=_clamp_int(10000 * (errors + rejected) / total, 0, 10000),
                        errors_comm=_clamp_int(errors, 0, 65535), errors_count1=0,
                        errors_count2=0, errors_count3=0, errors_count4=0)
         elif msg == "BATTERY_STATUS":
-            cells = 3
-            cell_mv = _clamp_int(p.max_motor_voltage_v * 1000 / cells, 0, 65534)
+            cells = self.battery.config.n_cells
+            cell_mv = _clamp_int(self.battery_reading.voltage_v * 1000 / cells, 0, 65534)
             self._emit(msg, id=0, battery_function=mv.MAV_BATTERY_FUNCTION_ALL,
                        type=mv.MAV_BATTERY_TYPE_LIPO, temperature=32767,
-                       voltages=[cell_mv] * cells + [65535] * 7,
+                       voltages=([cell_mv] * cells + [65535] * 10)[:10],
                        current_battery=_clamp_int(self.battery_current_a * 100, -1, 32767),
                        current_consumed=_clamp_int(self.battery_consumed_mah, 0, 2**31 - 1),
                        energy_consumed=-1, battery_remaining=self._battery_remaining_pct())
@@ -1157,8 +1288,7 @@ class Vehicle:
             self._emit_mission_current()
 
     def _battery_remaining_pct(self) -> int:
-        cap = self.params.get("BAT_CAPACITY")
-        return _clamp_int(100.0 * (1.0 - self.battery_consumed_mah / cap), 0, 100)
+        return _clamp_int(self.battery_reading.remaining_pct, 0, 100)
 
 
 def _param_name(raw) -> str:

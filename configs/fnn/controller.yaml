@@ -1,0 +1,26 @@
+# The fuzzy-neural flight controller (fnn/hierarchy.py, fnn/train.py, fnn/adaptation.py).
+# Seven sub-controllers, each on (e, e_dot, integral of e):
+#   position: north, east (-> horizontal acceleration demand, m/s^2), down (-> vertical
+#             velocity demand, m/s, NED);
+#   attitude: throttle (upward-velocity error -> upward acceleration, m/s^2), roll, pitch, yaw
+#             (attitude error rad, -rate rad/s, integral rad s -> angular acceleration rad/s^2).
+# kp/kd/ki: the teacher's gains (saturated PID  y = out_max tanh((kp e + kd e_dot + ki ie)/out_max),
+# the design the networks imitate; docs/FNN.md "Teacher").  e_scale, e_dot_scale, i_scale: the
+# input normalisation (network terms are spread over +-1 of the normalised input; the fuzzy
+# adjuster normalises e and e_dot by them too).  i_max: integrator clamp; i_error_max: errors
+# beyond it are not integrated.
+rate_hz: 50
+max_tilt_deg: 28            # seed section 8.0: roll and pitch demand <= 28 deg
+max_speed_mps: 18           # seed section 8.0: speed demand <= 18 m/s
+max_position_error_m: 3.0
+motor_tau_c_s: 0.04         # the motor-lag lead (fnn.mixer.MotorLead), as the ground PID
+drag_feedforward: 1.0
+rate_derivative_filter_s: 0.02
+loops:
+  north:    {kp: 2.0, kd: 2.5, ki: 0.5, out_max: 5.0, e_scale: 1.0, e_dot_scale: 2.0, i_scale: 1.0, i_max: 8.0, i_error_max: 0.5}
+  east:     {kp: 2.0, kd: 2.5, ki: 0.5, out_max: 5.0, e_scale: 1.0, e_dot_scale: 2.0, i_scale: 1.0, i_max: 8.0, i_error_max: 0.5}
+  down:     {kp: 1.2, kd: 0.0, ki: 0.2, out_max: 2.0, e_scale: 1.0, e_dot_scale: 1.0, i_scale: 1.0, i_max: 8.0, i_error_max: 0.5}
+  throttle: {kp: 4.0, kd: 0.0, ki: 1.5, out_max: 6.0, e_scale: 1.0, e_dot_scale: 5.0, i_scale: 0.5, i_max: 2.0, i_error_max: 0.3}
+  roll:     {kp: 36.0, kd: 9.0, ki: 10.0, out_max: 40.0, e_scale: 0.5, e_dot_scale: 3.0, i_scale: 0.2, i_max: 1.0, i_error_max: 0.2}
+  pitch:    {kp: 36.0, kd: 9.0, ki: 10.0, out_max: 40.0, e_scale: 0.5, e_dot_scale: 3.0, i_scale: 0.2, i_max: 1.0, i_error_max: 0.2}
+  yaw:      {kp: 3.0, kd: 3.0, ki: 1.0, out_max: 10.0, e_scale: 1.0, e_dot_scale: 2.0, i_scale: 0.5, i_max: 2.0, i_error_max: 0.3}

@@ -1,0 +1,175 @@
+"""The fuzzy-neural flight controller as the ground station flies it (``--controller fnn`` /
+``fnn-static``), and as an on-board attitude controller for the SITL vehicle (``FnnOnboard``).
+
+* :func:`make_fnn_controller` -- ``fnn.hierarchy.FnnHierarchy`` on the trained networks of a
+  weights file (default ``configs/fnn/default_controller.npz``; ``gcs train`` writes new ones),
+  with the Table 7-1 on-line adaptation (``fnn.adaptation``) when ``adapt`` is true.
+* ``controller.save_adapted(path)`` writes the weights file again with the adapted integral
+  input weights (``adapt__integral_weights``); a flight started from that file
+  (``--controller-file``) starts from them.
+* A missing or malformed file raises :class:`WeightsFileError` (a bad-input error: one line,
+  exit 2 through the CLI).
+
+Pure numpy at run time: nothing here imports torch.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from fnn.adaptation import AdaptationConfig, FuzzyAdaptation
+from fnn.hierarchy import (
+    GROUPS,
+    LOOPS,
+    REPO_ROOT,
+    AnfisGroup,
+    FnnHierarchy,
+    HierarchyConfig,
+    NetworkBank,
+    load_config,
+)
+from sitl_plant.control_types import AttitudeTarget, MotorTarget, PositionTarget, StateEstimate
+from sitl_plant.params import VehicleParams
+
+log = logging.getLogger(__name__)
+
+DEFAULT_WEIGHTS = REPO_ROOT / "configs" / "fnn" / "default_controller.npz"
+WEIGHTS_FORMAT = "fnn-gcs/fnn-hierarchy-v1"
+ADAPTED_KEY = "adapt__integral_weights"
+
+
+class WeightsFileError(ValueError):
+    """A controller weights file is missing, of another format or inconsistent."""
+
+
+def default_weights_available() -> bool:
+    """True when the shipped trained controller can be loaded."""
+    try:
+        load_weights(DEFAULT_WEIGHTS)
+    except WeightsFileError:
+        return False
+    return True
+
+
+def load_weights(path: str | Path) -> tuple[dict[str, AnfisGroup], np.ndarray | None]:
+    """The three network groups and the adapted integral weights (None if not saved)."""
+    p = Path(path)
+    if not p.is_file():
+        raise WeightsFileError(f"--controller-file: weights file not found: {p}")
+    try:
+        with np.load(p, allow_pickle=False) as data:
+            fmt = str(data["format"]) if "format" in data.files else "?"
+            if fmt != WEIGHTS_FORMAT:
+                raise WeightsFileError(f"{p}: format {fmt!r}, expected {WEIGHTS_FORMAT!r}")
+            groups = {g: AnfisGroup.from_arrays(data, g) for g in GROUPS}
+            adapted = np.array(data[ADAPTED_KEY], float) if ADAPTED_KEY in data.files else None
+    except WeightsFileError:
+        raise
+    except (OSError, ValueError, KeyError, EOFError) as exc:
+        raise WeightsFileError(f"{p}: not a controller weights file "
+                               f"({type(exc).__name__}: {exc})".splitlines()[0]) from None
+    for g, sl in GROUPS.items():
+        grp = groups[g]
+        k = len(LOOPS[sl])
+        n_rules = grp.rule_index.shape[0]
+        ok = (grp.centres.shape[0] == k and grp.centres.shape[1] == 3
+              and grp.sigmas.shape == grp.centres.shape and grp.consequents.shape == (k, n_rules, 4)
+              and grp.output_range.shape == (k, 2) and grp.input_scale.shape == (k, 3)
+              and grp.rule_index.ndim == 2 and grp.rule_index.shape[1] == 3
+              and grp.rule_index.min() >= 0 and grp.rule_index.max() < grp.centres.shape[2])
+        arrays = (grp.centres, grp.sigmas, grp.consequents, grp.output_range, grp.input_scale)
+        if not ok:
+            raise WeightsFileError(f"{p}: network group {g!r} has inconsistent shapes")
+        if not all(np.isfinite(a).all() for a in arrays) or (grp.sigmas <= 0).any() \
+                or (grp.input_scale <= 0).any():
+            raise WeightsFileError(f"{p}: network group {g!r} holds non-finite or "
+                                   "non-positive widths/scales")
+    if adapted is not None and (adapted.shape != (len(LOOPS),) or not np.isfinite(adapted).all()):
+        raise WeightsFileError(f"{p}: {ADAPTED_KEY} must be {len(LOOPS)} finite numbers")
+    return groups, adapted
+
+
+def _save(groups: dict[str, AnfisGroup], path: Path, adapted: np.ndarray | None) -> Path:
+    from fnn.train import save_weights  # numpy only (torch is imported lazily in fnn.train)
+
+    extra = {} if adapted is None else {ADAPTED_KEY: adapted}
+    return save_weights(groups, path, extra)
+
+
+class FnnFlightController(FnnHierarchy):
+    """``FnnHierarchy`` on trained networks, with ``save_adapted``."""
+
+    def __init__(self, groups, config: HierarchyConfig, params: VehicleParams, mode: str,
+                 yaw_sign: float, motor_lag: bool, adapter, name: str) -> None:
+        self.groups = groups
+        super().__init__(NetworkBank(groups), config, params, mode, yaw_sign, motor_lag,
+                         adapter, name)
+
+    def save_adapted(self, path: str | Path) -> Path:
+        """Write the networks with the present integral input weights (npz)."""
+        return _save(self.groups, Path(path), self.integral_weights.copy())
+
+
+def make_fnn_controller(model, params: VehicleParams, mode: str = "offboard-motors",
+                        adapt: bool = True, weights_file: str | Path | None = None,
+                        config: HierarchyConfig | None = None) -> FnnFlightController:
+    """The ground station's fuzzy-neural controller (``fnn.controller.Controller``)."""
+    cfg = config if config is not None else load_config()
+    groups, adapted = load_weights(weights_file if weights_file is not None else DEFAULT_WEIGHTS)
+    adapter = None
+    if adapt:
+        try:
+            acfg = AdaptationConfig.from_dict(cfg.adaptation)
+        except (TypeError, ValueError) as exc:
+            raise WeightsFileError(f"adaptation config: {exc}") from None
+        adapter = FuzzyAdaptation(acfg, len(LOOPS), initial=adapted)
+    ctrl = FnnFlightController(groups, cfg, params, mode, yaw_sign=float(model.yaw_sign),
+                               motor_lag=model.name == "full", adapter=adapter,
+                               name="fnn" if adapt else "fnn-static")
+    if not adapt and adapted is not None:
+        # a static flight from an adapted file flies with the adapted weights, frozen
+        ctrl.base_integral_weights = np.clip(adapted, 0.0, None)
+        ctrl.reset()
+    return ctrl
+
+
+class FnnOnboard:
+    """The fuzzy-neural attitude controller on board the SITL vehicle (``OnboardController``,
+    called at >= 250 Hz): an ``AttitudeTarget`` goes through the roll / pitch / yaw networks and
+    the mixer (throttle from the target's collective); a ``PositionTarget`` runs the whole
+    hierarchy; a ``MotorTarget`` passes through (clipped).  Rotor speeds are measured on board,
+    so the lead uses them."""
+
+    name = "fnn-onboard"
+
+    def __init__(self, model, params: VehicleParams, weights_file: str | Path | None = None,
+                 config: HierarchyConfig | None = None) -> None:
+        cfg = config if config is not None else load_config()
+        groups, _ = load_weights(weights_file if weights_file is not None else DEFAULT_WEIGHTS)
+        self.params = params
+        self.hierarchy = FnnHierarchy(NetworkBank(groups), cfg, params, "offboard-motors",
+                                      yaw_sign=float(model.yaw_sign),
+                                      motor_lag=model.name == "full", name=self.name)
+
+    def reset(self) -> None:
+        self.hierarchy.reset()
+
+    def update(self, t_s: float, estimate: StateEstimate, target) -> np.ndarray:
+        h = self.hierarchy
+        if isinstance(target, MotorTarget):
+            dt = h._dt(t_s)
+            v = np.clip(np.asarray(target.volts, float), 0.0, h.mixer.max_volts_v)
+            h.lead.observe(dt, v)
+            return v
+        if isinstance(target, AttitudeTarget):
+            return h.attitude_step(t_s, estimate, target)
+        if isinstance(target, PositionTarget):
+            return h.update(t_s, estimate, target)
+        raise TypeError(f"unknown target {type(target).__name__}")
+
+
+__all__ = ["DEFAULT_WEIGHTS", "FnnFlightController", "FnnOnboard", "WeightsFileError",
+           "default_weights_available", "load_weights", "make_fnn_controller"]

@@ -1,0 +1,184 @@
+"""The fuzzy-neural flight controller (fnn/flight.py, fnn/hierarchy.py, fnn/adaptation.py):
+run-time numpy networks against torch, the adaptation's bounds, weights files, and flights
+against the PID baseline flown the same way."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fnn.adaptation import AdaptationConfig, FuzzyAdaptation
+from fnn.flight import (
+    DEFAULT_WEIGHTS,
+    WeightsFileError,
+    default_weights_available,
+    load_weights,
+    make_fnn_controller,
+)
+from fnn.hierarchy import GROUPS, LOOPS, load_config, teacher_output
+from gcs.cli import main
+from gcs.fly import FlyOptions, fly
+
+SHORT = str(Path(__file__).parent / "data" / "short-hop.yaml")
+
+
+def _torch_net(group, k):
+    """The torch ``fnn.anfis.Anfis`` holding network ``k`` of a numpy group."""
+    import torch
+
+    from fnn.anfis import Anfis, AnfisSpec
+
+    n_mfs = group.centres.shape[2]
+    spec = AnfisSpec(input_ranges=((-1.0, 1.0),) * 3, n_mfs=n_mfs,
+                     output_range=tuple(group.output_range[k]),
+                     rules=tuple(map(tuple, group.rule_index)))
+    net = Anfis(spec)
+    with torch.no_grad():
+        net.centres.copy_(torch.tensor(group.centres[k]))
+        net.sigmas.copy_(torch.tensor(group.sigmas[k]))
+        net.consequents.copy_(torch.tensor(group.consequents[k]))
+    return net
+
+
+def test_that_the_shipped_weights_load_and_numpy_agrees_with_torch_within_1e6():
+    import torch
+
+    assert default_weights_available()
+    groups, adapted = load_weights(DEFAULT_WEIGHTS)
+    assert adapted is None
+    rng = np.random.default_rng(1)
+    for name, sl in GROUPS.items():
+        g = groups[name]
+        k = len(LOOPS[sl])
+        # inside the working range and far outside it (normalised inputs up to +-6)
+        z = rng.uniform(-6, 6, (400, k, 3))
+        x = z * g.input_scale[None]
+        ours = np.array([g(row) for row in x])  # (400, k)
+        for j in range(k):
+            ref = _torch_net(g, j)(torch.tensor(z[:, j, :])).detach().numpy()
+            np.testing.assert_allclose(ours[:, j], ref, atol=1e-6, rtol=0)
+
+
+def test_that_the_trained_networks_reproduce_the_teacher_they_imitate():
+    cfg = load_config()
+    groups, _ = load_weights(DEFAULT_WEIGHTS)
+    rng = np.random.default_rng(2)
+    for name, sl in GROUPS.items():
+        names = LOOPS[sl]
+        s = [cfg.loops[n] for n in names]
+        scale = np.array([[a.e_scale, a.e_dot_scale, a.i_scale] for a in s])
+        x = rng.uniform(-1, 1, (300, len(names), 3)) * scale
+        got = np.array([groups[name](row) for row in x])
+        gains = np.array([[a.kp, a.kd, a.ki] for a in s])
+        want = teacher_output(gains[None], np.array([a.out_max for a in s])[None], x)
+        lim = np.array([a.out_max for a in s])
+        assert np.max(np.abs(got - want) / lim) < 1e-3
+
+
+def test_that_the_run_time_path_never_imports_torch():
+    code = ("import sys, numpy as np\n"
+            "from fnn.flight import make_fnn_controller\n"
+            "from sitl_plant.params import load_vehicle\n"
+            "from sitl_plant.plant import make_model\n"
+            "from sitl_plant.control_types import StateEstimate, PositionTarget\n"
+            "c = make_fnn_controller(make_model('full'), load_vehicle(), 'offboard-motors')\n"
+            "v = c.update(0.0, StateEstimate(0.0, position_ned_m=np.array([0, 0, -1.0])),\n"
+            "             PositionTarget(np.array([0, 0, -1.0])))\n"
+            "assert v.shape == (4,)\n"
+            "print('torch' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == "False"
+
+
+def test_that_adapted_weights_stay_in_their_box_under_an_adversarial_error_sequence():
+    cfg = AdaptationConfig(gamma_1_s=5.0, leak_1_s=0.1, w_min=1.0, w_max=3.0,
+                           loops=tuple(range(len(LOOPS))))
+    ad = FuzzyAdaptation(cfg, len(LOOPS))
+    rng = np.random.default_rng(3)
+    lo, hi = np.inf, -np.inf
+    for k in range(20000):  # 400 s at 50 Hz: big, growing, sign-flipping errors
+        e = rng.choice([-50.0, 50.0], len(LOOPS)) * (1 + (k % 7))
+        e_dot = np.sign(e) * rng.uniform(0, 1e3, len(LOOPS))
+        w = ad.update(0.02 if k % 100 else 1.0, e, e_dot)  # with some huge steps too
+        lo, hi = min(lo, w.min()), max(hi, w.max())
+    assert lo >= cfg.w_min and hi <= cfg.w_max
+    assert hi > 2.5  # it did adapt: the box was reached, not trivially satisfied
+
+
+def test_that_at_rest_the_weights_leak_back_to_the_trained_ones_exponentially():
+    cfg = AdaptationConfig(gamma_1_s=2.0, leak_1_s=0.5, w_min=1.0, w_max=4.0,
+                           loops=tuple(range(len(LOOPS))))
+    ad = FuzzyAdaptation(cfg, len(LOOPS), initial=np.full(len(LOOPS), 3.0))
+    zero = np.zeros(len(LOOPS))
+    for _ in range(100):
+        w = ad.update(0.02, zero, zero)
+    # Table 7-1 at (ZO, ZO) is VVS = 0: pure leakage, w - 1 = 2 (1 - leak dt)^n
+    np.testing.assert_allclose(w, 1.0 + 2.0 * (1.0 - 0.5 * 0.02) ** 100, rtol=1e-9)
+
+
+def test_that_a_bad_controller_file_is_a_one_line_bad_input_error(tmp_path, capsys):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not an npz at all")
+    with pytest.raises(WeightsFileError):
+        load_weights(bad)
+    np.savez(tmp_path / "other.npz", x=np.zeros(3))
+    with pytest.raises(WeightsFileError, match="format"):
+        load_weights(tmp_path / "other.npz")
+    rc = main(["fly", SHORT, "--controller", "fnn", "--controller-file", str(bad), "--lockstep",
+               "--json"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2
+    assert len(err.splitlines()) == 1 and "bad.npz" in err
+
+
+def test_that_saved_adapted_weights_start_the_next_flight(tmp_path):
+    saved = tmp_path / "adapted.npz"
+    r = fly(FlyOptions(mission=SHORT, controller="fnn", write_records=False,
+                       save_adapted=saved))
+    assert r.metrics["completed"] and not r.metrics["crashed"]
+    flown = r.station.controller.integral_weights
+    groups, adapted = load_weights(saved)
+    np.testing.assert_array_equal(adapted, flown)
+    assert np.any(adapted > 1.0)  # the flight adapted something
+    nxt = make_fnn_controller(r.station.controller.laws and _model(), _params(), adapt=True,
+                              weights_file=saved)
+    np.testing.assert_array_equal(nxt.integral_weights, np.clip(flown, 1.0, None))
+    base, _ = load_weights(DEFAULT_WEIGHTS)
+    for g in GROUPS:  # the networks themselves are carried over unchanged
+        np.testing.assert_array_equal(groups[g].consequents, base[g].consequents)
+
+
+def _model():
+    from sitl_plant.plant import make_model
+
+    return make_model("full")
+
+
+def _params():
+    from sitl_plant.params import load_vehicle
+
+    return load_vehicle()
+
+
+def test_that_fnn_beats_pid_in_the_constant_crosswind():
+    pid = fly(FlyOptions(mission="thesis-constant-crosswind", controller="pid",
+                         write_records=False)).metrics
+    fnn = fly(FlyOptions(mission="thesis-constant-crosswind", controller="fnn",
+                         write_records=False)).metrics
+    assert fnn["completed"] and not fnn["crashed"]
+    assert fnn["cross_track_rms_m"] <= 0.8 * pid["cross_track_rms_m"]
+    assert fnn["cross_track_max_m"] <= 0.10 and fnn["cross_track_rms_m"] <= 0.03
+    assert fnn["altitude_max_dev_m"] <= 0.10 and fnn["arrival_error_m"] <= 0.10
+    assert fnn["speed_rms_error_mps"] <= 0.15
+
+
+def test_that_fnn_holds_the_track_in_an_8_5_mps_crosswind_without_retraining():
+    m = fly(FlyOptions(mission="thesis-no-wind", controller="fnn", write_records=False,
+                       extra_wind_ned_mps=(0.0, 8.5, 0.0))).metrics
+    assert m["completed"] and not m["crashed"]
+    assert m["cross_track_rms_m"] <= 0.085
