@@ -88,7 +88,8 @@ def _validate(opts: FlyOptions) -> None:
     if not (0.1 <= opts.mass_scale <= 10):
         raise BadInputError(f"mass_scale must be within 0.1..10, got {opts.mass_scale}")
     if opts.compensated and opts.plant != "full":
-        raise BadInputError("--compensated corrects the full model's thrust curve: use --plant full")
+        raise BadInputError(
+            "--compensated corrects the full model's thrust curve: use --plant full")
     if opts.latency_ms is not None and not (0 <= opts.latency_ms <= 5000):
         raise BadInputError(f"latency_ms must be within 0..5000, got {opts.latency_ms}")
 
