@@ -4,8 +4,10 @@ Each sub-controller's integral input node ``∫e`` is fed through a weight ``w_k
 connection ``e -> ∫`` of the input layer: the integrator accumulates ``w_k e``); as trained,
 ``w_k = 1``.  During flight the Table 7-1 system (``fnn.fuzzy_infer.FuzzyAdjuster``, the Sugeno
 path) turns each loop's normalised error ``e_k`` (its ``e_scale``, clipped to (-1, 1)) and error
-rate ``ė_k`` (``e_dot_scale``, clipped to (-3, 3)) into an adjustment ``a_k`` in [0, 1]: large
-and growing errors give a large adjustment, an error at rest or closing by itself a small one.
+rate ``ė_k`` (``e_dot_scale``, clipped to (-3, 3)) into an adjustment in [0, 1]: large and
+growing errors give a large adjustment, an error at rest or closing by itself a small one.
+``a_k`` is that adjustment above its value at rest (``sugeno(0, 0)`` = 0.052: the VVS cell
+blended with its neighbours' overlap), rescaled to [0, 1], so a loop at rest only leaks.
 The update law, per control step ``dt``::
 
     dw_k/dt = gamma * a_k * (w_max - w_k)  -  leak * (w_k - 1)
@@ -73,6 +75,9 @@ class FuzzyAdaptation:
         mask = np.zeros(n_loops, dtype=bool)
         mask[list(config.loops)] = True
         self.mask = mask
+        #: the adjustment at rest (e = ė = 0): Table 7-1's VVS cell blended with its
+        #: neighbours' overlap; only what exceeds it drives the weights up
+        self.rest_adjustment = float(self.adjuster.sugeno(0.0, 0.0))
         self.initial = np.ones(n_loops) if initial is None else \
             np.clip(np.asarray(initial, float), config.w_min, config.w_max)
         self.reset()
@@ -86,6 +91,8 @@ class FuzzyAdaptation:
         c = self.config
         n = len(e_norm)
         a = self.adjuster.sugeno(np.asarray(e_norm, float), np.asarray(e_dot_norm, float))
+        a0 = self.rest_adjustment
+        a = np.maximum(a - a0, 0.0) / (1.0 - a0)
         self.last_adjustment[:n] = a
         w = self.weights[:n]
         dw = c.gamma_1_s * a * (c.w_max - w) - c.leak_1_s * (w - 1.0)

@@ -6,8 +6,8 @@ seeded Generator, the same for every method, and no point is timed twice: skfuzz
 keeps its default result cache (``cache=True``), which returns stored results for repeated
 inputs -- cycling through a few points would time cache hits, not inference.
 
-The fuzzy-neural hierarchy's 50 Hz step (position + attitude controllers) is to be added under
-``"hierarchy"`` once the controller exists (see docs/BENCHMARKS.md, ## FNN).
+``"hierarchy"``: one 50 Hz step of the whole fuzzy-neural controller (``bench_hierarchy``), and
+its seven networks alone (``networks_only``, three batched numpy calls).
 """
 
 from __future__ import annotations
@@ -66,5 +66,47 @@ def bench_fnn(calls: int = 2000, skfuzzy_calls: int = 100, n_points: int = 201,
         "ratio_skfuzzy_over_numpy_mamdani": sk["median_us"] / mam["median_us"],
         "ratio_skfuzzy_over_numpy_sugeno": sk["median_us"] / sug["median_us"],
         "batched_10000_us_per_point": batch,
-        "hierarchy": None,  # the full fuzzy-neural controller's 50 Hz step: added later
+        "hierarchy": bench_hierarchy(calls=calls, seed=seed),
     }
+
+
+def bench_hierarchy(calls: int = 2000, seed: int = 0) -> dict:
+    """One 50 Hz step of the whole fuzzy-neural hierarchy (``offboard-motors``: position ->
+    throttle -> roll/pitch/yaw networks -> mixer -> lead, with the Table 7-1 adaptation), on
+    the shipped weights, over states drawn from a seeded Generator."""
+    from fnn.flight import make_fnn_controller
+    from sitl_plant.control_types import PositionTarget, StateEstimate
+    from sitl_plant.params import load_vehicle
+    from sitl_plant.plant import make_model
+
+    ctrl = make_fnn_controller(make_model("full"), load_vehicle(), "offboard-motors", adapt=True)
+    rng = np.random.default_rng(seed)
+    target = PositionTarget(np.array([0.0, 0.0, -1.0]), np.array([3.5, 0.0, 0.0]), 0.0,
+                            np.zeros(3))
+    states = [StateEstimate(0.0, position_ned_m=rng.normal(0, 0.2, 3) + [0, 0, -1],
+                            velocity_ned_mps=rng.normal(0, 0.3, 3) + [3.5, 0, 0],
+                            rates_frd_rad_s=rng.normal(0, 0.2, 3)) for _ in range(calls + 1)]
+    ctrl.update(0.0, states[-1], target)
+    times = []
+    for k in range(calls):
+        t0 = time.perf_counter()
+        ctrl.update(0.02 * (k + 1), states[k], target)
+        times.append((time.perf_counter() - t0) * 1e6)
+    times.sort()
+    laws = ctrl.laws
+    xs = rng.normal(0, 0.5, (calls, 7, 3))
+    net_times = []
+    for k in range(calls):
+        x = xs[k]
+        t0 = time.perf_counter()
+        laws.position(x[:3])
+        laws.throttle(x[3:4])
+        laws.rotation(x[4:])
+        net_times.append((time.perf_counter() - t0) * 1e6)
+    net_times.sort()
+    n_rules = sum(g.rule_index.shape[0] * g.centres.shape[0] for g in ctrl.groups.values())
+    return {"median_us": statistics.median(times), "p99_us": times[int(0.99 * (calls - 1))],
+            "networks_only": {"median_us": statistics.median(net_times),
+                              "p99_us": net_times[int(0.99 * (calls - 1))]},
+            "calls": calls, "sub_controllers": 7, "rules_total": int(n_rules),
+            "target_median_us": 50.0}

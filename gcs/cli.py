@@ -26,6 +26,7 @@ from gcs import (
     cmd_train,
     cmd_vehicle,
     eval_fnn,
+    fly_swarm,
 )
 from gcs import errors as gcs_errors
 
@@ -41,6 +42,7 @@ app = typer.Typer(
 app.add_typer(cmd_plant.app, name="plant")
 app.add_typer(cmd_bench.app, name="bench")
 app.command("fly")(cmd_fly.fly_command)
+app.command("fly-swarm")(fly_swarm.fly_swarm_command)
 app.command("link")(cmd_link.link)
 app.command("latency")(cmd_latency.latency)
 app.command("status")(cmd_vehicle.status)

@@ -43,3 +43,16 @@ def fnn(
 
     register_bad_input(RuleTableError, MembershipError)
     _emit(bench_fnn(calls=calls, skfuzzy_calls=skfuzzy_calls), as_json)
+
+
+@app.command("swarm")
+def swarm(
+    seconds: float = typer.Option(4.0, "--seconds", min=1.0, help="real-time run per N"),
+    max_count: int = typer.Option(64, "--max-count", min=1),
+    count: int | None = typer.Option(None, "--count", min=1, help="only this N (no search)"),
+    as_json: bool = typer.Option(False, "--json"),
+) -> None:
+    """Largest N whose 50 Hz ground loops all hold real time; CPU and zenoh latency at that N."""
+    from gcs.bench_swarm import bench_swarm
+
+    _emit(bench_swarm(seconds=seconds, max_count=max_count, count=count), as_json)

@@ -4,32 +4,95 @@ Without ``--mavlink`` it sends, as PX4's SITL does, to ``udpout:127.0.0.1:14550`
 MAVProxy) and ``udpout:127.0.0.1:14540`` (MAVSDK / offboard API), answering whoever replies on
 each.  The vehicle's on-board loops are the cascaded PID of ``fnn.pid`` (injected here: the
 vehicle package does not import ``fnn``).  SIGINT / SIGTERM stop it cleanly.
+
+``--count N`` runs N vehicles, sysids ``--sysid`` .. ``--sysid + N - 1``, in one
+``sitl_plant.fleet.Fleet`` (their physics stepped in one batched call per on-board tick).
+Vehicle k (k = 0 .. N-1) speaks on every ``--mavlink`` URL with the port + k; without
+``--mavlink`` and N > 1 that is PX4's multi-vehicle convention, ``udpout:127.0.0.1:14540 + k``.
+Vehicle k boots ``--spacing-m`` * k east of home.
+
+Wind: the SIM_WIND_* parameters (ArduPilot's) always; ``--wind FILE`` adds a wind from a YAML
+file (a ``wind:`` mapping as in a mission, or a mission file whose ``wind:`` is used), built by
+``sitl_plant.wind.wind_from_config`` with the vehicle's Generator.
 """
 
 from __future__ import annotations
 
 import contextlib
 import logging
+import re
 import signal
 from enum import Enum
 from pathlib import Path
 
 import numpy as np
 import typer
+import yaml
 
 from gcs.errors import BadInputError, register_bad_input
 from links.clock import RealTimeClock, SimClock
 from links.errors import LinkConfigError
 from links.transport import open_transport
+from sitl_plant.fleet import Fleet
 from sitl_plant.params import load_vehicle
 from sitl_plant.plant import make_model
-from sitl_plant.vehicle import Vehicle, VehicleConfig
-from sitl_plant.vehicle_runner import run_vehicle
+from sitl_plant.vehicle import ParamWind, Vehicle, VehicleConfig, WindFactory
+from sitl_plant.vehicle_runner import run_fleet, run_vehicle
 
 register_bad_input(LinkConfigError)
 log = logging.getLogger(__name__)
 
 DEFAULT_URLS = ("udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540")
+#: with --count N > 1 and no --mavlink: vehicle k on 14540 + k (PX4's multi-vehicle SITL)
+DEFAULT_FLEET_URLS = ("udpout:127.0.0.1:14540",)
+MAX_COUNT = 255
+_PORT = re.compile(r"^(.*:)(\d+)$")
+
+
+def offset_port(url: str, k: int) -> str:
+    """``url`` with its port + ``k`` (``udpin:0.0.0.0:14560`` -> ``...:14562`` for k = 2)."""
+    if k == 0:
+        return url
+    m = _PORT.match(url)
+    if m is None or m.group(1).startswith(("serial:", "/dev")):
+        raise BadInputError(f"--mavlink: {url!r} has no port to offset for --count > 1")
+    port = int(m.group(2)) + k
+    if port > 65535:
+        raise BadInputError(f"--mavlink: {url!r} + {k} is beyond port 65535")
+    return f"{m.group(1)}{port}"
+
+
+def load_wind_file(path: Path) -> dict:
+    """The wind mapping of a wind YAML file (or of a mission file's ``wind:``)."""
+    try:
+        data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        raise BadInputError(f"--wind: cannot read {path}: {exc}".splitlines()[0]) from None
+    if isinstance(data, dict) and isinstance(data.get("wind"), dict):
+        data = data["wind"]
+    if not isinstance(data, dict):
+        raise BadInputError(f"--wind: {path} must hold a wind mapping (or a mission's wind:)")
+    from sitl_plant.wind import wind_from_config
+
+    wind_from_config(data, np.random.default_rng(0))  # validates: names the bad field
+    return data
+
+
+def wind_factory_with(wind_cfg: dict | None) -> WindFactory | None:
+    """The SIM_WIND_* wind plus, if given, the file's wind (one instance per vehicle, kept
+    when a SIM_WIND_* parameter rebuilds the parameter part)."""
+    if wind_cfg is None:
+        return None
+    from sitl_plant.wind import SumWind, wind_from_config
+
+    extra = {}
+
+    def factory(speed, from_deg, turb, tc, rng):
+        if "wind" not in extra:
+            extra["wind"] = wind_from_config(wind_cfg, rng.spawn(1)[0])
+        return SumWind([ParamWind(speed, from_deg, turb, tc, rng), extra["wind"]])
+
+    return factory
 
 
 class ModelName(str, Enum):
@@ -72,7 +135,9 @@ def make_onboard_controller(model_name: str, params):
 def build_vehicle(model: str = "full", vehicle_file: Path | None = None, sysid: int = 1,
                   compid: int = 1, signing_key: bytes | None = None,
                   home: tuple[float, float, float] | None = None, seed: int = 0,
-                  realtime_signing: bool = True, offboard_on_setpoint: bool = False) -> Vehicle:
+                  realtime_signing: bool = True, offboard_on_setpoint: bool = False,
+                  sensor_noise: bool = True, wind: dict | None = None,
+                  start_east_m: float = 0.0) -> Vehicle:
     """The vehicle ``gcs sitl`` runs (also used by tests and other commands)."""
     if not 1 <= sysid <= 255:
         raise BadInputError(f"--sysid: must be 1..255, got {sysid}")
@@ -84,10 +149,12 @@ def build_vehicle(model: str = "full", vehicle_file: Path | None = None, sysid: 
         kw = dict(home_lat_deg=home[0], home_lon_deg=home[1], home_alt_m=home[2])
     config = VehicleConfig(model=model, system_id=sysid, component_id=compid,
                            signing_key=signing_key, offboard_on_setpoint=offboard_on_setpoint,
-                           **kw)
+                           sensor_noise=sensor_noise, start_east_m=start_east_m, **kw)
     clock_for_signing = RealTimeClock().wall_time_s if realtime_signing else None
-    return Vehicle(params, make_onboard_controller(model, params), config,
-                   rng=np.random.default_rng(seed), signing_time_s=clock_for_signing)
+    # a vehicle's streams depend on the seed and its sysid only (not on how many run)
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(sysid,)))
+    return Vehicle(params, make_onboard_controller(model, params), config, rng=rng,
+                   signing_time_s=clock_for_signing, wind_factory=wind_factory_with(wind))
 
 
 def sitl(
@@ -107,16 +174,34 @@ def sitl(
         False, "--offboard-on-setpoint",
         help="armed, switch to OFFBOARD as soon as setpoints stream"),
     seed: int = typer.Option(0, "--seed", help="seed of the vehicle's random generator"),
+    count: int = typer.Option(1, "--count", help="vehicles: sysids SYSID..SYSID+N-1, "
+                              "ports + k (see docs/VEHICLE.md)"),
+    spacing_m: float = typer.Option(3.0, "--spacing-m", help="east spacing at boot, --count"),
+    wind: Path = typer.Option(None, "--wind", help="wind YAML (or a mission's wind:) added "
+                              "to the SIM_WIND_* wind"),
+    sensor_noise: bool = typer.Option(True, "--sensor-noise/--no-sensor-noise",
+                                      help="sensor noise and bias in the telemetry"),
 ) -> None:
     """Run the SITL quad-rotor with its MAVLink endpoint (PX4-style modes, see docs/VEHICLE.md)."""
     if duration is not None and not duration > 0:
         raise BadInputError(f"--duration: must be > 0, got {duration}")
     if not realtime and duration is None:
         raise BadInputError("--no-realtime needs --duration")
+    if not 1 <= count <= MAX_COUNT or sysid + count - 1 > 255:
+        raise BadInputError(f"--count: need 1..{MAX_COUNT} vehicles with sysids up to 255, got "
+                            f"{count} from sysid {sysid}")
+    if not (np.isfinite(spacing_m) and spacing_m >= 0):
+        raise BadInputError(f"--spacing-m: must be >= 0, got {spacing_m}")
     key = parse_signing_key(signing_key)
-    v = build_vehicle(model.value, vehicle, sysid, compid, key, parse_home(home), seed,
-                      offboard_on_setpoint=offboard_on_setpoint)
-    urls = list(mavlink) if mavlink else list(DEFAULT_URLS)
+    wind_cfg = load_wind_file(wind) if wind is not None else None
+    fleet = [build_vehicle(model.value, vehicle, sysid + k, compid, key, parse_home(home), seed,
+                           offboard_on_setpoint=offboard_on_setpoint, sensor_noise=sensor_noise,
+                           wind=wind_cfg, start_east_m=k * spacing_m)
+             for k in range(count)]
+    base_urls = list(mavlink) if mavlink else list(
+        DEFAULT_URLS if count == 1 else DEFAULT_FLEET_URLS)
+    url_sets = [[offset_port(u, k) for u in base_urls] for k in range(count)]
+    urls = [u for us in url_sets for u in us]
     stop = {"flag": False}
 
     def _on_signal(signum, frame) -> None:
@@ -124,18 +209,27 @@ def sitl(
 
     previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     with contextlib.ExitStack() as stack:
-        transports = [stack.enter_context(open_transport(u)) for u in urls]
+        transports = [[stack.enter_context(open_transport(u)) for u in us] for us in url_sets]
         for s in previous:
             signal.signal(s, _on_signal)
         try:
             clock = RealTimeClock() if realtime else SimClock()
-            typer.echo(f"gcs sitl: {model.value} model, sysid {sysid}, on {', '.join(urls)}"
+            ids = f"sysid {sysid}" if count == 1 else f"sysids {sysid}..{sysid + count - 1}"
+            typer.echo(f"gcs sitl: {model.value} model, {ids}, on {', '.join(urls)}"
                        + (" (signed)" if key else ""), err=True)
-            t_end = run_vehicle(v, transports, clock, duration, lambda: stop["flag"])
+            if count == 1:
+                t_end = run_vehicle(fleet[0], transports[0], clock, duration,
+                                    lambda: stop["flag"])
+            else:
+                t_end = run_fleet(Fleet(fleet), transports, clock, duration,
+                                  lambda: stop["flag"])
         finally:
             for s, h in previous.items():
                 signal.signal(s, h)
-    c = v.all_counters()
-    rejected = c["mavlink_unsigned_rejected"] + c["mavlink_bad_signature"] + c["mavlink_replayed"]
-    typer.echo(f"gcs sitl: stopped at t = {t_end:.2f} s; frames in {c['mavlink_frames_received']}"
-               f", out {c['mavlink_frames_sent']}, rejected {rejected}", err=True)
+    for v in fleet:
+        c = v.all_counters()
+        rejected = (c["mavlink_unsigned_rejected"] + c["mavlink_bad_signature"]
+                    + c["mavlink_replayed"])
+        typer.echo(f"gcs sitl: sysid {v.config.system_id} stopped at t = {t_end:.2f} s; frames "
+                   f"in {c['mavlink_frames_received']}, out {c['mavlink_frames_sent']}, "
+                   f"rejected {rejected}", err=True)

@@ -53,6 +53,7 @@ class FlyOptions:
     mode: str = "offboard-motors"
     plant: str = "full"
     link: str | None = None  # default: the mission's
+    link_profile: LinkProfile | None = None  # a built profile (sweeps); overrides ``link``
     lockstep: bool = True
     seed: int = 0
     connect: str | None = None
@@ -115,7 +116,7 @@ def compensate(params: VehicleParams) -> VehicleParams:
 
 
 def link_for(mission: Mission, opts: FlyOptions) -> LinkProfile:
-    profile = load_profile(opts.link or mission.link)
+    profile = opts.link_profile or load_profile(opts.link or mission.link)
     if opts.latency_ms is not None:
         half = opts.latency_ms / 2.0
         profile = replace(profile, name=f"{profile.name}@{opts.latency_ms:g}ms",
@@ -378,15 +379,17 @@ def fly_embedded(entries: list[tuple[int, Mission]], opts: FlyOptions,
     ground station each); ``gcs fly`` is the one-vehicle case, ``gcs.fly_swarm`` the others."""
     _validate(opts)
     profile = link_for(entries[0][1], opts)
-    clock: Clock = SimClock() if opts.lockstep else RealTimeClock()
     model = make_model(opts.plant, thesis_drag=True)
     world_entries = [(sysid, mission, vehicle_for(mission, opts)) for sysid, mission in entries]
+    controllers = [make_controller(opts.controller, model, params, opts.mode,
+                                   opts.controller_file) for _, _, params in world_entries]
+    clock: Clock = SimClock() if opts.lockstep else RealTimeClock()
     world = _World(world_entries, opts, profile, clock)
     epoch = LOCKSTEP_EPOCH_S if opts.lockstep else RealTimeClock().wall_time_s()
-    crafts = [_make_craft(i, sysid, mission, params, model, opts, profile, clock, world, epoch,
-                          out_dir)
-              for i, ((sysid, mission, params), out_dir)
-              in enumerate(zip(world_entries, out_dirs, strict=True))]
+    crafts = [_make_craft(i, sysid, mission, params, controller, opts, profile, clock, world,
+                          epoch, out_dir)
+              for i, ((sysid, mission, params), controller, out_dir)
+              in enumerate(zip(world_entries, controllers, out_dirs, strict=True))]
     stats = _run_embedded(world, crafts, opts, clock)
     for craft in crafts:
         craft.metrics = _craft_metrics(craft, opts, profile, stats)
@@ -394,10 +397,9 @@ def fly_embedded(entries: list[tuple[int, Mission]], opts: FlyOptions,
     return crafts, stats
 
 
-def _make_craft(index: int, sysid: int, mission: Mission, params: VehicleParams, model,
+def _make_craft(index: int, sysid: int, mission: Mission, params: VehicleParams, controller,
                 opts: FlyOptions, profile: LinkProfile, clock: Clock, world: _World,
                 epoch: float, out_dir: Path | None) -> Craft:
-    controller = make_controller(opts.controller, model, params, opts.mode, opts.controller_file)
     uplink_delay = profile.uplink.latency_ms / 1000.0 if opts.predict else 0.0
     estimator = StateEstimator(EstimatorConfig(predict=opts.predict, uplink_delay_s=uplink_delay))
     if out_dir is not None:
@@ -439,13 +441,14 @@ def _run_embedded(world: _World, crafts: list[Craft], opts: FlyOptions,
     flying = list(crafts)
     lags: list[float] = []
     t = 0.0
+    t0 = clock.now()  # real time: the flight's t = 0 is now, after the set-up
     try:
         for c in crafts:
             if c.records is not None:
                 c.records.open()
         while flying and t < stop_at + 1e-9:
             t = world.next_event_s(next_tick)
-            clock.sleep_until(t)
+            clock.sleep_until(t0 + t)
             per_vehicle = world.advance_to(t)
             for c in flying:
                 frames = per_vehicle[c.index]
@@ -455,7 +458,7 @@ def _run_embedded(world: _World, crafts: list[Craft], opts: FlyOptions,
                 for c in flying:
                     _ground_tick(c, world, t, telemetry, opts)
                 next_tick += period
-                lags.append(clock.now() - t)
+                lags.append(clock.now() - t0 - t)
                 done = [c for c in flying if c.station.finished]
                 for c in done:
                     _end_craft(c, world, t)

@@ -42,7 +42,6 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from gcs.errors import BadInputError, GcsError
@@ -427,10 +426,8 @@ def link_profile_for(params: RunParams, mission) -> Any:
         downlink=dataclasses.replace(profile.downlink, **changes))
 
 
-def _fly_options(params: RunParams, mission_file: Path, tmp_dir: Path | None):
-    """``FlyOptions`` for a run.  Jitter and loss need a modified profile: passed as
-    ``FlyOptions.link_profile`` where that field exists, else as a profile file written to
-    ``tmp_dir`` (``FlyOptions.link`` takes a YAML path)."""
+def _fly_options(params: RunParams, mission_file: Path):
+    """``FlyOptions`` for a run; jitter and loss build a modified ``FlyOptions.link_profile``."""
     from gcs.fly import FlyOptions
     from gcs.mission import load_mission
 
@@ -441,17 +438,8 @@ def _fly_options(params: RunParams, mission_file: Path, tmp_dir: Path | None):
                     motor_thrust_factor=tuple(params.motor_thrust_factor),
                     latency_ms=params.latency_ms)
     if params.jitter_ms is not None or params.loss is not None:
-        profile = link_profile_for(params, load_mission(mission_file))
+        kw["link_profile"] = link_profile_for(params, load_mission(mission_file))
         kw["latency_ms"] = None  # already in the profile
-        if "link_profile" in {f.name for f in dataclasses.fields(FlyOptions)}:
-            kw["link_profile"] = profile
-        else:
-            assert tmp_dir is not None
-            path = Path(tmp_dir) / "link.yaml"
-            raw = profile.to_dict()
-            raw = {k: raw[k] for k in ("name", "description", "duplex", "uplink", "downlink")}
-            path.write_text(yaml.safe_dump(raw, sort_keys=False))
-            kw["link"] = str(path)
     return FlyOptions(**kw)
 
 
@@ -460,8 +448,6 @@ def run_one(task: dict) -> dict:
     return its table row: ``run_id``, the parameter columns, every metric flattened, ``error``.
 
     This is what the executors call: top level, plain data in and out."""
-    import tempfile
-
     from gcs.fly import fly
 
     raw = dict(task["params"])
@@ -469,9 +455,7 @@ def run_one(task: dict) -> dict:
     params = RunParams(**raw)
     row: dict = {"run_id": params.run_id, **params.columns()}
     try:
-        with tempfile.TemporaryDirectory(prefix="gcs-sweep-") as tmp:
-            opts = _fly_options(params, Path(task["mission_file"]), Path(tmp))
-            metrics = dict(fly(opts).metrics)
+        metrics = dict(fly(_fly_options(params, Path(task["mission_file"]))).metrics)
     except BadInputError as exc:  # a run the grid cannot fly: record why, do not retry
         row["error"] = f"{type(exc).__name__}: {exc}"
         return row

@@ -76,7 +76,7 @@ def _x_columns(marker: dict, rows: list[dict]) -> list[str]:
         if name == "motor_thrust_factor":
             out += [c for c in (f"motor_thrust_factor_{i}" for i in range(1, 5))
                     if len({r.get(c) for r in rows}) > 1]
-        else:
+        elif len({str(r.get(name)) for r in rows}) > 1:  # a filtered sweep may fix an axis
             out.append(name)
     return out
 

@@ -5,6 +5,8 @@
 the vehicle up to the clock's time and sends what the vehicle produced to every transport.
 With a ``RealTimeClock`` that is real time; with a ``SimClock`` it runs as fast as it can.
 ``VehicleThread`` runs the same loop on a thread (for in-process real-time tests).
+``run_fleet`` is the same loop over a ``sitl_plant.fleet.Fleet`` (``gcs sitl --count N``), each
+vehicle with its own transports.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from collections.abc import Callable, Sequence
 from typing import Protocol
 
 from links.clock import Clock
+from sitl_plant.fleet import Fleet
 from sitl_plant.vehicle import Vehicle
 
 log = logging.getLogger(__name__)
@@ -28,9 +31,7 @@ class FrameTransport(Protocol):
     def close(self) -> None: ...
 
 
-def pump(vehicle: Vehicle, transports: Sequence[FrameTransport], t_s: float) -> int:
-    """One exchange: inbound frames -> vehicle, step to ``t_s``, outbound frames -> all
-    transports.  Returns the number of frames sent.  Transport errors are logged, not raised."""
+def _receive(vehicle: Vehicle, transports: Sequence[FrameTransport]) -> None:
     for tr in transports:
         try:
             frames = tr.receive()
@@ -39,7 +40,9 @@ def pump(vehicle: Vehicle, transports: Sequence[FrameTransport], t_s: float) -> 
             continue
         for f in frames:
             vehicle.handle_frame(f)
-    vehicle.step_until(t_s)
+
+
+def _send(vehicle: Vehicle, transports: Sequence[FrameTransport]) -> int:
     out = vehicle.outgoing()
     for tr in transports:
         for f in out:
@@ -48,6 +51,40 @@ def pump(vehicle: Vehicle, transports: Sequence[FrameTransport], t_s: float) -> 
             except Exception:
                 log.debug("send failed on %r", tr, exc_info=True)
     return len(out)
+
+
+def pump_many(step_until: Callable[[float], None],
+              endpoints: Sequence[tuple[Vehicle, Sequence[FrameTransport]]], t_s: float) -> int:
+    """One exchange for vehicles stepped together by ``step_until`` (a fleet's): inbound
+    frames -> each vehicle, step to ``t_s``, each vehicle's frames -> its transports."""
+    for vehicle, transports in endpoints:
+        _receive(vehicle, transports)
+    step_until(t_s)
+    return sum(_send(vehicle, transports) for vehicle, transports in endpoints)
+
+
+def pump(vehicle: Vehicle, transports: Sequence[FrameTransport], t_s: float) -> int:
+    """One exchange: inbound frames -> vehicle, step to ``t_s``, outbound frames -> all
+    transports.  Returns the number of frames sent.  Transport errors are logged, not raised."""
+    return pump_many(vehicle.step_until, [(vehicle, transports)], t_s)
+
+
+def _run(step_until: Callable[[float], None], t0_s: float,
+         endpoints: Sequence[tuple[Vehicle, Sequence[FrameTransport]]], clock: Clock,
+         duration_s: float | None, should_stop: Callable[[], bool], poll_period_s: float) -> None:
+    start = clock.now()
+    k = 0
+    while not should_stop():
+        now = clock.now() - start
+        if duration_s is not None and now >= duration_s:
+            break
+        pump_many(step_until, endpoints, t0_s + now)
+        k += 1
+        nxt = start + k * poll_period_s
+        if clock.now() > nxt + 0.5:  # far behind (suspended?): re-anchor instead of bursting
+            start = clock.now() - k * poll_period_s
+            nxt = start + k * poll_period_s
+        clock.sleep_until(nxt)
 
 
 def run_vehicle(
@@ -60,21 +97,26 @@ def run_vehicle(
 ) -> float:
     """Run until ``duration_s`` of clock time has passed or ``should_stop()``; returns the
     vehicle's time at the end."""
-    start = clock.now()
-    t0_vehicle = vehicle.t_s
-    k = 0
-    while not should_stop():
-        now = clock.now() - start
-        if duration_s is not None and now >= duration_s:
-            break
-        pump(vehicle, transports, t0_vehicle + now)
-        k += 1
-        nxt = start + k * poll_period_s
-        if clock.now() > nxt + 0.5:  # far behind (suspended?): re-anchor instead of bursting
-            start = clock.now() - k * poll_period_s
-            nxt = start + k * poll_period_s
-        clock.sleep_until(nxt)
+    _run(vehicle.step_until, vehicle.t_s, [(vehicle, transports)], clock, duration_s,
+         should_stop, poll_period_s)
     return vehicle.t_s
+
+
+def run_fleet(
+    fleet: Fleet,
+    transports: Sequence[Sequence[FrameTransport]],
+    clock: Clock,
+    duration_s: float | None = None,
+    should_stop: Callable[[], bool] = lambda: False,
+    poll_period_s: float = 0.004,
+) -> float:
+    """``run_vehicle`` for a fleet: ``transports[i]`` are vehicle i's; one batched physics
+    step per on-board tick for all.  Returns the fleet's time at the end."""
+    if len(transports) != len(fleet):
+        raise ValueError(f"{len(fleet)} vehicles but {len(transports)} transport lists")
+    _run(fleet.step_until, fleet.t_s, list(zip(fleet.vehicles, transports, strict=True)),
+         clock, duration_s, should_stop, poll_period_s)
+    return fleet.t_s
 
 
 class VehicleThread:

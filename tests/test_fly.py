@@ -76,21 +76,20 @@ def test_that_the_thesis_plant_flies_too():
     assert m["completed"] and not m["crashed"]
 
 
-def test_that_the_ground_station_only_sees_the_link(monkeypatch):
-    """Cut the downlink: the station never leaves CONNECT (it cannot read the plant)."""
-    from links import emulator
+def test_that_the_ground_station_only_sees_the_link():
+    """Cut the downlink (every frame lost): the station never leaves CONNECT — it has no other
+    way to learn the vehicle's state."""
+    from dataclasses import replace
 
-    monkeypatch.setattr(emulator.DirectionEmulator, "pop_due",
-                        lambda self, now_s: [] if self.name == "downlink" else
-                        _orig_pop(self, now_s))
-    r = fly(FlyOptions(mission=SHORT, write_records=False, stop_after_s=3.0))
+    from links.profiles import load_profile
+
+    base = load_profile("ideal")
+    cut = replace(base, name="downlink-cut", downlink=replace(base.downlink, loss=1.0))
+    r = fly(FlyOptions(mission=SHORT, write_records=False, stop_after_s=3.0, link_profile=cut))
     assert r.station.phase.name == "CONNECT"
     assert r.station.messages_received == 0
-
-
-from links import emulator as _emulator  # noqa: E402
-
-_orig_pop = _emulator.DirectionEmulator.pop_due
+    assert r.metrics["link"]["downlink"]["delivered"] == 0
+    assert r.metrics["link"]["downlink"]["sent"] > 100  # the vehicle was talking
 
 
 def test_that_fly_json_prints_the_metrics_contract(capsys, tmp_path):

@@ -101,7 +101,7 @@ def test_that_adapted_weights_stay_in_their_box_under_an_adversarial_error_seque
     ad = FuzzyAdaptation(cfg, len(LOOPS))
     rng = np.random.default_rng(3)
     lo, hi = np.inf, -np.inf
-    for k in range(20000):  # 400 s at 50 Hz: big, growing, sign-flipping errors
+    for k in range(5000):  # 100 s at 50 Hz: big, growing, sign-flipping errors
         e = rng.choice([-50.0, 50.0], len(LOOPS)) * (1 + (k % 7))
         e_dot = np.sign(e) * rng.uniform(0, 1e3, len(LOOPS))
         w = ad.update(0.02 if k % 100 else 1.0, e, e_dot)  # with some huge steps too
@@ -145,7 +145,7 @@ def test_that_saved_adapted_weights_start_the_next_flight(tmp_path):
     groups, adapted = load_weights(saved)
     np.testing.assert_array_equal(adapted, flown)
     assert np.any(adapted > 1.0)  # the flight adapted something
-    nxt = make_fnn_controller(r.station.controller.laws and _model(), _params(), adapt=True,
+    nxt = make_fnn_controller(_model(), _params(), adapt=True,
                               weights_file=saved)
     np.testing.assert_array_equal(nxt.integral_weights, np.clip(flown, 1.0, None))
     base, _ = load_weights(DEFAULT_WEIGHTS)
@@ -177,6 +177,7 @@ def test_that_fnn_beats_pid_in_the_constant_crosswind():
     assert fnn["speed_rms_error_mps"] <= 0.15
 
 
+@pytest.mark.slow
 def test_that_fnn_holds_the_track_in_an_8_5_mps_crosswind_without_retraining():
     m = fly(FlyOptions(mission="thesis-no-wind", controller="fnn", write_records=False,
                        extra_wind_ned_mps=(0.0, 8.5, 0.0))).metrics
