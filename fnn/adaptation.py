@@ -27,11 +27,51 @@ makes the command jump: it changes how fast the integral builds up, not what has
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from fnn.fuzzy_infer import FuzzyAdjuster
+
+
+@njit(cache=True)
+def _mu(x, c, n2, slope, is_gauss, j):  # pragma: no cover - compiled
+    d = x - c[j]
+    if is_gauss[j]:
+        return math.exp(d * d * n2[j])
+    return min(max(1.0 + slope[j] * d, 0.0), 1.0)
+
+
+@njit(cache=True)
+def _update_kernel(dt, e, e_dot, gain, ce, n2e, sle, ge, lo_e, hi_e, cd, n2d, sld, gd, lo_d,
+                   hi_d, singletons, a0, gamma, leak, w_min, w_max, mask, weights,
+                   last_adjustment):  # pragma: no cover - compiled
+    """Compiled ``FuzzyAdaptation.update``: ``FuzzyAdjuster.sugeno`` (product t-norm, rule
+    r = j * 7 + i for e_dot term j, e term i) and the update law, loop by loop."""
+    n_t = ce.shape[0]
+    mu_e = np.empty(n_t)
+    mu_d = np.empty(n_t)
+    for k in range(e.shape[0]):
+        x = min(max(min(max(gain * e[k], -1.0), 1.0), lo_e), hi_e)
+        y = min(max(min(max(gain * e_dot[k], -3.0), 3.0), lo_d), hi_d)
+        for j in range(n_t):
+            mu_e[j] = _mu(x, ce, n2e, sle, ge, j)
+            mu_d[j] = _mu(y, cd, n2d, sld, gd, j)
+        num = 0.0
+        den = 0.0
+        for j in range(n_t):
+            for i in range(n_t):
+                w = mu_d[j] * mu_e[i]
+                num += w * singletons[j * n_t + i]
+                den += w
+        a = max(num / den - a0, 0.0) / (1.0 - a0)
+        last_adjustment[k] = a
+        w_k = weights[k]
+        if mask[k]:
+            w_k = w_k + dt * (gamma * a * (w_max - w_k) - leak * (w_k - 1.0))
+        weights[k] = min(max(w_k, w_min), w_max)
 
 
 @dataclass(frozen=True)
@@ -40,6 +80,10 @@ class AdaptationConfig:
     leak_1_s: float = 0.2
     w_min: float = 1.0
     w_max: float = 4.0
+    #: the loops' normalised (e, ė) are multiplied by this before the Table 7-1 inference (the
+    #: universes are (-1, 1) and (-3, 3); a well-tracking loop's normalised errors are ~1e-2,
+    #: which without a gain never leave the ZO cell)
+    error_gain: float = 1.0
     #: loops (LOOPS indices) that adapt; the others stay at 1
     loops: tuple[int, ...] = (0, 1, 2, 3)
 
@@ -48,10 +92,12 @@ class AdaptationConfig:
             raise ValueError("adaptation needs 0 < w_min <= 1 <= w_max")
         if self.gamma_1_s < 0 or self.leak_1_s < 0:
             raise ValueError("adaptation gains must be >= 0")
+        if not self.error_gain > 0:
+            raise ValueError("adaptation.error_gain must be > 0")
 
     @classmethod
     def from_dict(cls, d: dict) -> AdaptationConfig:
-        kw = {k: d[k] for k in ("gamma_1_s", "leak_1_s", "w_min", "w_max") if k in d}
+        kw = {k: d[k] for k in ("gamma_1_s", "leak_1_s", "w_min", "w_max", "error_gain") if k in d}
         kw = {k: float(v) for k, v in kw.items()}
         if "loops" in d:
             from fnn.hierarchy import LOOPS
@@ -78,6 +124,14 @@ class FuzzyAdaptation:
         #: the adjustment at rest (e = ė = 0): Table 7-1's VVS cell blended with its
         #: neighbours' overlap; only what exceeds it drives the weights up
         self.rest_adjustment = float(self.adjuster.sugeno(0.0, 0.0))
+        ce, n2e, sle, ge = self.adjuster.e_terms._consts
+        cd, n2d, sld, gd = self.adjuster.e_dot_terms._consts
+        et, dt_ = self.adjuster.e_terms, self.adjuster.e_dot_terms
+        f = np.ascontiguousarray
+        self._kernel_consts = (
+            f(ce, float), f(n2e, float), f(sle, float), f(ge, np.bool_), float(et.lo),
+            float(et.hi), f(cd, float), f(n2d, float), f(sld, float), f(gd, np.bool_),
+            float(dt_.lo), float(dt_.hi), f(self.adjuster._singletons, float))
         self.initial = np.ones(n_loops) if initial is None else \
             np.clip(np.asarray(initial, float), config.w_min, config.w_max)
         self.reset()
@@ -87,10 +141,27 @@ class FuzzyAdaptation:
         self.last_adjustment = np.zeros(self.n_loops)
 
     def update(self, dt_s: float, e_norm, e_dot_norm) -> np.ndarray:
-        """One step: normalised (e, ė) per loop -> the weights (n_loops,)."""
+        """One step: normalised (e, ė) per loop -> the weights (n_loops,) (compiled;
+        :meth:`update_numpy` is the same law through ``FuzzyAdjuster.sugeno``)."""
+        c = self.config
+        e = np.ascontiguousarray(e_norm, dtype=np.float64)
+        n = len(e)
+        w = self.weights[:n].copy()
+        adj = np.empty(n)
+        _update_kernel(float(dt_s), e, np.ascontiguousarray(e_dot_norm, dtype=np.float64),
+                       c.error_gain, *self._kernel_consts, self.rest_adjustment, c.gamma_1_s,
+                       c.leak_1_s, c.w_min, c.w_max, self.mask[:n].copy(), w, adj)
+        self.weights[:n] = w
+        self.last_adjustment[:n] = adj
+        return self.weights
+
+    def update_numpy(self, dt_s: float, e_norm, e_dot_norm) -> np.ndarray:
+        """The update law in numpy on ``FuzzyAdjuster.sugeno`` (the reference of ``update``)."""
         c = self.config
         n = len(e_norm)
-        a = self.adjuster.sugeno(np.asarray(e_norm, float), np.asarray(e_dot_norm, float))
+        g = c.error_gain
+        a = self.adjuster.sugeno(np.clip(g * np.asarray(e_norm, float), -1.0, 1.0),
+                                 np.clip(g * np.asarray(e_dot_norm, float), -3.0, 3.0))
         a0 = self.rest_adjustment
         a = np.maximum(a - a0, 0.0) / (1.0 - a0)
         self.last_adjustment[:n] = a

@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from numba import njit
 
 from fnn.mixer import Mixer, MotorLead, max_collective_thrust_n, thrust_norm_from_newtons
 from fnn.pid import attitude_error_frd, attitude_from_thrust_vector
@@ -80,6 +81,12 @@ class HierarchyConfig:
     motor_tau_c_s: float = 0.04
     drag_feedforward: float = 1.0
     rate_derivative_filter_s: float = 0.02
+    #: the position integrators integrate fully while the reference's acceleration along their
+    #: axis is 0 and not at all above this (linear in between; 0 = no gating): the integral is
+    #: for steady disturbances, the ramps' transients are the feed-forward's and kp's job
+    integral_accel_gate_mps2: float = 0.0
+    #: the gate's memory of the reference's acceleration decays with this time constant
+    integral_gate_decay_s: float = 1.0
     min_thrust_fraction_of_weight: float = 0.2
     max_thrust_fraction_of_max: float = 0.9
     training: dict = field(default_factory=dict)
@@ -124,10 +131,13 @@ def config_from_dict(data: dict, source: str = "<dict>") -> HierarchyConfig:
     top = {}
     for f in ("rate_hz", "max_tilt_deg", "max_speed_mps", "max_position_error_m",
               "motor_tau_c_s", "drag_feedforward", "rate_derivative_filter_s",
-              "min_thrust_fraction_of_weight", "max_thrust_fraction_of_max"):
+              "integral_accel_gate_mps2", "integral_gate_decay_s",
+              "min_thrust_fraction_of_weight",
+              "max_thrust_fraction_of_max"):
         if f in data:
             top[f] = _positive(data[f], f"{source}: {f}", allow_zero=f in (
-                "drag_feedforward", "rate_derivative_filter_s", "min_thrust_fraction_of_weight"))
+                "drag_feedforward", "rate_derivative_filter_s", "integral_accel_gate_mps2",
+                "integral_gate_decay_s", "min_thrust_fraction_of_weight"))
     known = set(top) | {"loops", "training", "adaptation"}
     unknown = [k for k in data if k not in known and k not in HierarchyConfig.__dataclass_fields__]
     if unknown:
@@ -199,6 +209,56 @@ class TeacherLaws(LawBank):
         return self._eval(slice(4, 7), x)
 
 
+@njit(cache=True, fastmath=False)
+def _anfis_group_kernel(x, inv_scale, centres, neg_inv_2s2, rule_index, consequents, mid,
+                        half, out):  # pragma: no cover - compiled
+    """Compiled ``AnfisGroup.__call__``: the same arithmetic, scalar loops (no temporaries)."""
+    k_n, n_in, m_n = centres.shape
+    r_n = rule_index.shape[0]
+    z = np.empty(n_in)
+    log_mu = np.empty((n_in, m_n))
+    log_w = np.empty(r_n)
+    for k in range(k_n):
+        for i in range(n_in):
+            z[i] = x[k, i] * inv_scale[k, i]
+            for j in range(m_n):
+                d = z[i] - centres[k, i, j]
+                log_mu[i, j] = d * d * neg_inv_2s2[k, i, j]
+        top = -np.inf
+        for r in range(r_n):
+            s = 0.0
+            for i in range(n_in):
+                s += log_mu[i, rule_index[r, i]]
+            log_w[r] = s
+            if s > top:
+                top = s
+        num = 0.0
+        den = 0.0
+        for r in range(r_n):
+            w = math.exp(log_w[r] - top)
+            lin = consequents[k, r, n_in]
+            for i in range(n_in):
+                lin += consequents[k, r, i] * z[i]
+            num += w * lin
+            den += w
+        out[k] = mid[k] + half[k] * math.tanh(num / den)
+
+
+@njit(cache=True)
+def _integrate_kernel(integral, weights, saturated, i_err_max, i_max, err, gate, dt,
+                      start):  # pragma: no cover - compiled
+    """``FnnHierarchy._integrate`` for loops ``start .. start + len(err)`` (in place)."""
+    for n in range(err.shape[0]):
+        k = start + n
+        lim = i_err_max[k]
+        e = min(max(err[n], -lim), lim)
+        taper = min(max(2.0 - abs(err[n]) / lim, 0.0), 1.0)
+        if saturated[k] and e * integral[k] > 0:
+            continue
+        v = integral[k] + weights[k] * (taper * gate[n]) * e * dt
+        integral[k] = min(max(v, -i_max[k]), i_max[k])
+
+
 @dataclass
 class AnfisGroup:
     """Several 3-input first-order TSK networks of equal shape, evaluated in one numpy call.
@@ -223,6 +283,12 @@ class AnfisGroup:
         self._i = np.arange(n_in)[None, None, :]
         self._r = self.rule_index[None, :, :]
         self._inv_scale = 1.0 / self.input_scale
+        self._c_args = tuple(np.ascontiguousarray(a, dtype=np.float64) for a in (
+            self._inv_scale, self.centres, self._neg_inv_2s2)) + (
+            np.ascontiguousarray(self.rule_index, dtype=np.int64),
+            np.ascontiguousarray(self.consequents, dtype=np.float64),
+            np.ascontiguousarray(self._mid, dtype=np.float64),
+            np.ascontiguousarray(self._half, dtype=np.float64))
 
     def pre_activation(self, x: np.ndarray) -> np.ndarray:
         """``x`` (K, n_in) raw inputs -> (K,) pre-tanh outputs."""
@@ -237,6 +303,13 @@ class AnfisGroup:
         return (w * lin).sum(axis=1) / w.sum(axis=1)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
+        """``x`` (K, n_in) raw inputs -> (K,) outputs (compiled; ``evaluate_numpy`` is the
+        same in vectorised numpy)."""
+        out = np.empty(self.centres.shape[0])
+        _anfis_group_kernel(np.ascontiguousarray(x, dtype=np.float64), *self._c_args, out)
+        return out
+
+    def evaluate_numpy(self, x: np.ndarray) -> np.ndarray:
         return self._mid + self._half * np.tanh(self.pre_activation(x))
 
     def to_arrays(self, prefix: str) -> dict[str, np.ndarray]:
@@ -275,9 +348,9 @@ class NetworkBank(LawBank):
 
 
 # ---- the controller ------------------------------------------------------------------------------
-def _clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
-    n = math.hypot(*v)
-    return v * (limit / n) if n > limit else v
+def _floats(v) -> list[float]:
+    """A vector as a list of Python floats (cheap scalar arithmetic)."""
+    return v.tolist() if isinstance(v, np.ndarray) else [float(x) for x in v]
 
 
 class FnnHierarchy:
@@ -314,6 +387,19 @@ class FnnHierarchy:
         area = params.drag_area_horizontal_m2
         self._drag_k = config.drag_feedforward * 0.5 * params.air_density_kg_m3 * area \
             / params.mass_kg
+        self._accel_gate = config.integral_accel_gate_mps2
+        self._inertia_t = tuple(float(v) for v in self.inertia)
+        self._two_l = 2.0 * params.arm_length_m
+        self._yaw_gain = 4.0 * self.mixer.yaw_sign * self.mixer.yaw_coefficient_m
+        self._fmax = float(self.mixer.max_rotor_thrust_n)
+        self._seed_static = params.thrust_law != "kf-omega2"
+        self._thrust_per_volt2 = float(params.thrust_per_volt2_n)
+        self._max_volts = float(self.mixer.max_volts_v)
+        self._lead_consts = (float(params.motor_quad_v_s2),
+                             float(params.motor_speed_constant_v_s_per_rad),
+                             float(params.motor_gain), float(config.motor_tau_c_s))
+        self._ones3 = np.ones(3)
+        self._gate_tau = config.integral_gate_decay_s
         self.period_s = 1.0 / config.rate_hz
         #: the integral input weights a flight starts from without adaptation (1 = as trained)
         self.base_integral_weights = np.ones(len(LOOPS))
@@ -325,6 +411,7 @@ class FnnHierarchy:
         self._last_t: float | None = None
         self._last_vz_err: float | None = None
         self._vz_err_rate = 0.0
+        self._gate_acc = [0.0, 0.0, 0.0]
         self._seeded = False
         self._saturated = np.zeros(len(LOOPS), dtype=bool)
         self.last_inputs = np.zeros((len(LOOPS), 3))
@@ -341,39 +428,67 @@ class FnnHierarchy:
             return self.period_s
         return min(max(float(t_s) - last, 0.0), 5.0 * self.period_s)
 
-    def _integrate(self, idx: slice, err: np.ndarray, dt: float) -> None:
-        lim = self._i_err_max[idx]
-        e = np.minimum(np.maximum(err, -lim), lim)
-        # conditional integration: frozen while the loop's output is saturated the same way
-        frozen = self._saturated[idx] & (e * self.integral[idx] > 0)
-        step = np.where(frozen, 0.0, self.integral_weights[idx] * e * dt)
-        im = self._i_max[idx]
-        self.integral[idx] = np.minimum(np.maximum(self.integral[idx] + step, -im), im)
+    def _integrate(self, idx: slice, err: np.ndarray, dt: float, gate=None) -> None:
+        """Conditional integration (compiled, ``_integrate_kernel``): errors up to
+        i_error_max are integrated, beyond it the rate tapers to 0 at twice it (a large error
+        is a transient, not a steady disturbance: a vehicle chasing a far set-point must not
+        wind the integral up), scaled by ``gate``; frozen while the loop's output is saturated
+        the same way (tilt / thrust / torque); clamped to i_max."""
+        err = np.ascontiguousarray(err, dtype=np.float64)
+        g = self._ones3[:len(err)] if gate is None else np.ascontiguousarray(gate, np.float64)
+        _integrate_kernel(self.integral, self.integral_weights, self._saturated,
+                          self._i_err_max, self._i_max, err, g, float(dt), idx.start)
 
     # -- the step ---------------------------------------------------------------------------
     def update(self, t_s: float, estimate: StateEstimate, target: PositionTarget):
+        # scalar float arithmetic on the 3-vectors (numpy calls on 3-element arrays cost ~1 us
+        # each; the networks, integrators and adaptation are compiled kernels)
         cfg, p = self.config, self.params
         dt = self._dt(t_s)
-        pos = np.asarray(estimate.position_ned_m, float)
-        vel = np.asarray(estimate.velocity_ned_mps, float)
-        v_ref = np.array(target.velocity_ned_mps, dtype=float)
-        v_ref[:2] = _clip_norm(v_ref[:2], cfg.max_speed_mps)
-        e_p = np.zeros(3) if target.position_ned_m is None else \
-            np.asarray(target.position_ned_m, float) - pos
-        e_p[:2] = _clip_norm(e_p[:2], cfg.max_position_error_m)
-        e_p[2] = min(max(e_p[2], -cfg.max_position_error_m), cfg.max_position_error_m)
-        e_v = v_ref - vel
-        self._integrate(slice(0, 3), e_p, dt)
-        x_pos = np.column_stack([e_p, e_v, self.integral[:3]])
+        px, py, pz = _floats(estimate.position_ned_m)
+        vx, vy, vz = _floats(estimate.velocity_ned_mps)
+        rx, ry, rz = _floats(target.velocity_ned_mps)
+        n = math.hypot(rx, ry)
+        if n > cfg.max_speed_mps:
+            rx, ry = rx * (cfg.max_speed_mps / n), ry * (cfg.max_speed_mps / n)
+        if target.position_ned_m is None:
+            ex = ey = ez = 0.0
+        else:
+            tx, ty, tz = _floats(target.position_ned_m)
+            ex, ey, ez = tx - px, ty - py, tz - pz
+        lim = cfg.max_position_error_m
+        n = math.hypot(ex, ey)
+        if n > lim:
+            ex, ey = ex * (lim / n), ey * (lim / n)
+        ez = min(max(ez, -lim), lim)
+        evx, evy, evz = rx - vx, ry - vy, rz - vz
+        if target.acceleration_ned_mps2 is None:
+            ax_ref = ay_ref = az_ref = 0.0
+        else:
+            ax_ref, ay_ref, az_ref = _floats(target.acceleration_ned_mps2)
+        gate = None
+        if self._accel_gate > 0:
+            # peak-hold with exponential decay: the gate reopens gradually after a ramp, once
+            # the vehicle has caught up with the reference
+            decay = math.exp(-dt / self._gate_tau) if self._gate_tau > 0 else 0.0
+            ga = self._gate_acc
+            ga[0] = max(abs(ax_ref), ga[0] * decay)
+            ga[1] = max(abs(ay_ref), ga[1] * decay)
+            ga[2] = max(abs(az_ref), ga[2] * decay)
+            g = self._accel_gate
+            gate = np.array([max(1.0 - ga[0] / g, 0.0), max(1.0 - ga[1] / g, 0.0),
+                             max(1.0 - ga[2] / g, 0.0)])
+        self._integrate(slice(0, 3), np.array([ex, ey, ez]), dt, gate)
+        i_n, i_e, i_d, i_t, *_ = self.integral.tolist()
+        x_pos = np.array([[ex, evx, i_n], [ey, evy, i_e], [ez, evz, i_d]])
         u_pos = self.laws.position(x_pos)
+        un, ue, ud = u_pos.tolist()
         # horizontal: acceleration demand (+ reference feed-forward + body drag at the demand)
-        acc = np.zeros(3)
-        acc[:2] = u_pos[:2] + self._drag_k * np.abs(v_ref[:2]) * v_ref[:2]
-        if target.acceleration_ned_mps2 is not None:
-            acc[:2] += np.asarray(target.acceleration_ned_mps2, float)[:2]
+        dk = self._drag_k
+        acc_x = un + dk * abs(rx) * rx + ax_ref
+        acc_y = ue + dk * abs(ry) * ry + ay_ref
         # vertical: the down loop's output is a vertical-velocity demand
-        vz_dem = v_ref[2] + u_pos[2]
-        vz_err = vz_dem - vel[2]
+        vz_err = rz + ud - vz
         if self._last_vz_err is not None and dt > 0:
             raw = (vz_err - self._last_vz_err) / dt
             k = cfg.rate_derivative_filter_s
@@ -381,49 +496,49 @@ class FnnHierarchy:
             self._vz_err_rate += a * (raw - self._vz_err_rate)
         self._last_vz_err = vz_err
         # throttle: upward acceleration from (e, ė, ∫e) of the vertical velocity (NED down ->
-        # the loop works on up = -down)
+        # the loop works on up = -down); roll / pitch / yaw need the desired attitude, which
+        # needs the collective: the throttle first
         self._integrate(slice(3, 4), np.array([-vz_err]), dt)
-        x_thr = np.array([-vz_err, -self._vz_err_rate, self.integral[3]])
-        # desired attitude from the thrust vector (vertical first, horizontal cut to 28 deg)
-        q = np.asarray(estimate.quaternion, float)
-        yaw = float(target.yaw_rad)
-        # roll / pitch / yaw need the desired attitude, which needs the collective: the
-        # throttle first
+        x_thr = np.array([-vz_err, -self._vz_err_rate, float(self.integral[3])])
         u_up = float(self.laws.throttle(x_thr[None, :])[0])
-        acc[2] = -u_up
-        if target.acceleration_ned_mps2 is not None:
-            acc[2] += float(target.acceleration_ned_mps2[2])
+        acc_z = -u_up + az_ref
+        # desired attitude from the thrust vector (vertical first, horizontal cut to 28 deg)
         m = p.mass_kg
-        f_up = m * (p.gravity_mps2 - acc[2])
+        f_up = m * (p.gravity_mps2 - acc_z)
         f_up_c = min(max(f_up, self._min_thrust_n), self._max_thrust_n)
-        f_h = m * acc[:2]
-        f_h_c = _clip_norm(f_h, f_up_c * self._tan_tilt)
-        self._saturated[3] = f_up_c != f_up
-        sat_h = bool(np.any(f_h_c != f_h))
-        self._saturated[0:2] = sat_h
-        thrust_vec = np.array([f_h_c[0], f_h_c[1], -f_up_c])
-        q_des = attitude_from_thrust_vector(thrust_vec, yaw)
+        fx, fy = m * acc_x, m * acc_y
+        h_lim = f_up_c * self._tan_tilt
+        n = math.hypot(fx, fy)
+        sat_h = n > h_lim
+        if sat_h:
+            fx, fy = fx * (h_lim / n), fy * (h_lim / n)
+        sat = self._saturated
+        sat[0] = sat[1] = sat_h
+        sat[3] = f_up_c != f_up
+        q = _floats(estimate.quaternion)
+        q_des = attitude_from_thrust_vector((fx, fy, -f_up_c), float(target.yaw_rad))
         # collective: the vertical component divided by the present tilt's cosine
         r22 = 1.0 - 2.0 * (q[1] ** 2 + q[2] ** 2)
         thrust_n = min(f_up_c / max(r22, 0.5), self._max_thrust_n)
+        li, lo = self.last_inputs, self.last_outputs
+        li[:3] = x_pos
+        li[3] = x_thr
         if self.mode == "offboard-attitude":
-            self.last_inputs[:3] = x_pos
-            self.last_inputs[3] = x_thr
             self._adapt(dt)
             return AttitudeTarget(quaternion=q_des,
                                   thrust_norm=thrust_norm_from_newtons(thrust_n, p))
         err_att = attitude_error_frd(q, q_des)
-        rates = np.asarray(estimate.rates_frd_rad_s, float)
+        rates = _floats(estimate.rates_frd_rad_s)
         self._integrate(slice(4, 7), err_att, dt)
-        x_rot = np.column_stack([err_att, -rates, self.integral[4:]])
+        i_r, i_p, i_y = self.integral[4:].tolist()
+        x_rot = np.array([[err_att[0], -rates[0], i_r], [err_att[1], -rates[1], i_p],
+                          [err_att[2], -rates[2], i_y]])
         alpha = self.laws.rotation(x_rot)
         volts = self._motors(dt, estimate, thrust_n, alpha, rates, measured_speed=False)
-        self.last_inputs[:3] = x_pos
-        self.last_inputs[3] = x_thr
-        self.last_inputs[4:] = x_rot
-        self.last_outputs[:3] = u_pos
-        self.last_outputs[3] = u_up
-        self.last_outputs[4:] = alpha
+        li[4:] = x_rot
+        lo[:3] = u_pos
+        lo[3] = u_up
+        lo[4:] = alpha
         self._adapt(dt)
         return volts
 
@@ -439,22 +554,41 @@ class FnnHierarchy:
         err_att = attitude_error_frd(q, np.asarray(target.quaternion, float))
         rates = np.asarray(estimate.rates_frd_rad_s, float)
         self._integrate(slice(4, 7), err_att, dt)
-        x_rot = np.column_stack([err_att, -rates, self.integral[4:]])
+        x_rot = np.empty((3, 3))
+        x_rot[:, 0], x_rot[:, 1], x_rot[:, 2] = err_att, -rates, self.integral[4:]
         alpha = self.laws.rotation(x_rot)
         thrust_n = thrust_newtons_from_norm(target.thrust_norm, p)
         return self._motors(dt, estimate, thrust_n, alpha, rates, measured_speed)
 
     def _motors(self, dt, estimate, thrust_n, alpha, rates, measured_speed: bool):
+        """Torques (inertia x alpha + gyroscopic) -> rotor thrusts (7-2) -> steady volts ->
+        the motor lead.  The common case (the exact allocation fits in [0, F_max], the seed's
+        static thrust law) is scalar arithmetic; otherwise ``fnn.mixer.Mixer`` desaturates."""
         p = self.params
-        w = rates
-        ix, iy, iz = self.inertia
-        gyro = np.array([(iz - iy) * w[1] * w[2], (ix - iz) * w[2] * w[0],
-                         (iy - ix) * w[0] * w[1]])
-        torque = self.inertia * alpha + gyro
-        f = self.mixer.rotor_thrusts(thrust_n, torque)
-        _, achieved = self.mixer.wrench(f)
-        self._saturated[4:] = np.abs(achieved - torque) > 1e-6 * (1.0 + np.abs(torque))
-        vss = self.mixer.thrusts_to_volts(f)
+        w0, w1, w2 = rates.tolist() if isinstance(rates, np.ndarray) else rates
+        a0, a1, a2 = alpha.tolist()
+        ix, iy, iz = self._inertia_t
+        tx = ix * a0 + (iz - iy) * w1 * w2
+        ty = iy * a1 + (ix - iz) * w2 * w0
+        tz = iz * a2 + (iy - ix) * w0 * w1
+        # the exact allocation (fnn.mixer.Mixer.allocate): rotors 1 front, 2 left, 3 rear, 4 right
+        r, pc, y, b = tx / self._two_l, ty / self._two_l, tz / self._yaw_gain, thrust_n / 4.0
+        f = (b + pc + y, b + r - y, b - pc + y, b - r - y)
+        sat = self._saturated
+        if min(f) >= 0.0 and max(f) <= self._fmax:
+            sat[4] = sat[5] = sat[6] = False
+        else:
+            torque = np.array([tx, ty, tz])
+            f_arr = self.mixer.rotor_thrusts(thrust_n, torque)
+            _, achieved = self.mixer.wrench(f_arr)
+            sat[4:] = np.abs(achieved - torque) > 1e-6 * (1.0 + np.abs(torque))
+            f = f_arr.tolist()
+        vmax = self._max_volts
+        if self._seed_static:
+            k, fmax = self._thrust_per_volt2, self._fmax
+            vss = [min(math.sqrt(min(max(fi, 0.0), fmax) / k), vmax) for fi in f]
+        else:
+            vss = self.mixer.thrusts_to_volts(np.asarray(f, float)).tolist()
         measured = estimate.motor_speed_rad_s
         if not self._seeded:
             if measured is not None:
@@ -462,7 +596,22 @@ class FnnHierarchy:
             else:
                 self.lead.reset(np.full(4, p.hover_voltage_v))
             self._seeded = True
-        return self.lead.command(dt, vss, measured if measured_speed else None)
+        if measured_speed and measured is not None or not self.lead.enabled:
+            return self.lead.command(dt, np.array(vss), measured if measured_speed else None)
+        # fnn.mixer.MotorLead.command on its internal model, in scalars (same formulas): the
+        # present V_ss, its rotor speed and lag, the lead, then the model over the coming hold
+        qa, kb, gain, tau_c = self._lead_consts
+        hat = self.lead.predicted_vss_v.tolist()
+        volts, nxt = [0.0] * 4, [0.0] * 4
+        for i in range(4):
+            v0 = hat[i]
+            omega = (-kb + math.sqrt(kb * kb + 4.0 * qa * max(v0, 0.0))) / (2.0 * qa)
+            tau_m = 1.0 / (gain * (kb + 2.0 * qa * max(omega, 0.0)))
+            u = min(max(v0 + (tau_m / tau_c) * (vss[i] - v0), 0.0), vmax)
+            volts[i] = u
+            nxt[i] = u + (v0 - u) * math.exp(-max(dt, 0.0) / tau_m)
+        self.lead.reset(nxt)
+        return np.array(volts)
 
     def _adapt(self, dt: float) -> None:
         if self.adapter is None:

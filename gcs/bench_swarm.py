@@ -17,6 +17,7 @@ use ``perf_counter``; nothing here is a test.
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import threading
@@ -41,6 +42,7 @@ def run_once(n: int, seconds: float = 4.0, mission: str | Path = MISSION) -> dic
     endpoint = free_loopback_endpoint()
     published: dict[tuple[int, float], float] = {}
     latencies: list[float] = []
+    seen: set[int] = set()
     lock = threading.Lock()
 
     def on_state(sample) -> None:
@@ -51,6 +53,7 @@ def run_once(n: int, seconds: float = 4.0, mission: str | Path = MISSION) -> dic
         except (ValueError, KeyError, IndexError):
             return
         with lock:
+            seen.add(sysid)
             t_pub = published.pop((sysid, round(float(t_s), 6)), None)
             if t_pub is not None:
                 latencies.append(t_recv - t_pub)
@@ -70,9 +73,14 @@ def run_once(n: int, seconds: float = 4.0, mission: str | Path = MISSION) -> dic
             wait_for_subscriber(telemetry.session, "fnn-gcs/1/state", timeout_s=5.0)
             opts = FlyOptions(mission=str(mission), lockstep=False, write_records=False,
                               stop_after_s=seconds, telemetry=telemetry, on_tick=on_tick)
+            gc.collect()
+            gc.freeze()  # the set-up's objects out of the collector's way (long gen-2 pauses)
             cpu0, wall0 = time.process_time(), time.perf_counter()
-            result = fly_swarm(entries, opts)
-            cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
+            try:
+                result = fly_swarm(entries, opts)
+            finally:
+                cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
+                gc.unfreeze()
             telemetry.flush(2.0)
             time.sleep(0.05)  # the last samples in flight (a benchmark may sleep)
         finally:
@@ -93,6 +101,7 @@ def run_once(n: int, seconds: float = 4.0, mission: str | Path = MISSION) -> dic
         "zenoh_latency_p50_ms": float(np.nanpercentile(lat, 50) * 1e3),
         "zenoh_latency_p99_ms": float(np.nanpercentile(lat, 99) * 1e3),
         "zenoh_samples": len(latencies),
+        "sysids_seen": sorted(seen),
         "telemetry_dropped": telemetry.stats["dropped"],
     }
 
@@ -126,8 +135,28 @@ def search(seconds: float = 4.0, max_count: int = 64, start: int = 1) -> dict:
                                                                          sorted(runs)]}
 
 
-def bench_swarm(seconds: float = 4.0, max_count: int = 64, count: int | None = None) -> dict:
-    """The ``gcs bench swarm`` result (``count``: just that N, no search)."""
+def bench_swarm(seconds: float = 4.0, max_count: int = 64, count: int | None = None,
+                switch_interval_ms: float | None = None) -> dict:
+    """The ``gcs bench swarm`` result (``count``: just that N, no search).
+
+    ``switch_interval_ms``: the interpreter's thread switch interval during the runs (Python's
+    default is 5 ms: the zenoh sending thread then waits up to that long for the GIL while the
+    flight loop computes); None keeps the default."""
+    import sys
+
+    previous = sys.getswitchinterval()
+    if switch_interval_ms is not None:
+        sys.setswitchinterval(switch_interval_ms / 1000.0)
+    try:
+        out = _bench(seconds, max_count, count)
+    finally:
+        sys.setswitchinterval(previous)
+    out["switch_interval_ms"] = (switch_interval_ms if switch_interval_ms is not None
+                                 else previous * 1000.0)
+    return out
+
+
+def _bench(seconds: float, max_count: int, count: int | None) -> dict:
     # warm up (numba caches, lazy imports, first zenoh declarations) outside the figures
     fly_swarm(swarm_from_mission(load_mission(MISSION), 2, 3.0),
               FlyOptions(mission=str(MISSION), write_records=False, stop_after_s=4.0))

@@ -50,9 +50,13 @@ def swarm(
     seconds: float = typer.Option(4.0, "--seconds", min=1.0, help="real-time run per N"),
     max_count: int = typer.Option(64, "--max-count", min=1),
     count: int | None = typer.Option(None, "--count", min=1, help="only this N (no search)"),
+    switch_interval_ms: float = typer.Option(
+        0.0, "--switch-interval-ms", min=0.0,
+        help="Python's thread switch interval during the runs (0: keep the 5 ms default)"),
     as_json: bool = typer.Option(False, "--json"),
 ) -> None:
     """Largest N whose 50 Hz ground loops all hold real time; CPU and zenoh latency at that N."""
     from gcs.bench_swarm import bench_swarm
 
-    _emit(bench_swarm(seconds=seconds, max_count=max_count, count=count), as_json)
+    _emit(bench_swarm(seconds=seconds, max_count=max_count, count=count,
+                      switch_interval_ms=switch_interval_ms or None), as_json)

@@ -60,8 +60,26 @@ def fly_command(
     zenoh_config: Path | None = typer.Option(None, "--zenoh-config"),
     zenoh_connect: list[str] | None = typer.Option(None, "--zenoh-connect"),
     zenoh_listen: list[str] | None = typer.Option(None, "--zenoh-listen"),
+    count: int | None = typer.Option(None, "--count", min=1,
+                                     help="fly N vehicles at once (sysids 1..N, see fly-swarm)"),
+    spacing_m: float = typer.Option(2.0, "--spacing-m", help="east offset between vehicles"),
 ) -> None:
-    """Fly MISSION and print its metrics (with --json, one JSON object on the last line)."""
+    """Fly MISSION and print its metrics (with --json, one JSON object on the last line).
+
+    With --count N, or a swarm mission file (a vehicles: list), N vehicles fly at once in one
+    embedded world, as ``gcs fly-swarm`` does."""
+    from gcs.fly_swarm import fly_swarm_command, is_swarm_file
+
+    if (count is not None and count > 1) or is_swarm_file(mission):
+        if connect is not None:
+            raise BadInputError("--count: many vehicles fly on the embedded SITL, not --connect")
+        fly_swarm_command(mission=mission, count=count, spacing_m=spacing_m,
+                          controller=controller, mode=mode, plant=plant, link=link,
+                          lockstep=lockstep, seed=seed, out=out, records=True,
+                          sensor_noise=sensor_noise, as_json=as_json, zenoh=zenoh,
+                          zenoh_config=zenoh_config, zenoh_connect=zenoh_connect,
+                          zenoh_listen=zenoh_listen)
+        return
     if controller_file is not None and not controller_file.is_file():
         raise BadInputError(f"--controller-file: no such file {controller_file}")
     if connect is not None and not lockstep:

@@ -9,7 +9,7 @@ Two ways to say what each vehicle flies:
 
 * ``swarm_from_mission(mission, count, spacing_m)``: the same mission for sysids 1..N, vehicle k
   shifted ``(k - 1) * spacing_m`` east (start, take-off and waypoints);
-* a swarm mission file (``configs/missions/swarm-*.yaml``): a mission's fields plus
+* a swarm mission file (``configs/swarms/*.yaml``): a mission's fields plus
   ``vehicles: [{sysid, start_ned_m, waypoints}]``, each vehicle's entry overriding those fields.
 
 The JSON result is ``{"vehicles": [metrics per vehicle, each with its "sysid"], "summary":
@@ -29,7 +29,13 @@ import yaml
 
 from gcs.errors import BadInputError
 from gcs.fly import WALL_CLOCK_FIELDS, Craft, FlyOptions, LoopStats, fly_embedded
-from gcs.mission import Mission, MissionError, mission_from_data, resolve_mission_path
+from gcs.mission import (
+    REPO_ROOT,
+    Mission,
+    MissionError,
+    mission_from_data,
+    resolve_mission_path,
+)
 from gcs.records import default_run_dir
 from links.clock import RealTimeClock
 
@@ -70,10 +76,21 @@ def swarm_from_mission(mission: Mission, count: int,
     return [(k, shifted(mission, (k - 1) * spacing_m)) for k in range(1, count + 1)]
 
 
+SWARM_DIR = REPO_ROOT / "configs" / "swarms"
+
+
+def resolve_swarm_path(path_or_name: str | Path) -> Path:
+    """A path, a swarm name in ``configs/swarms/``, or a mission name in ``configs/missions/``."""
+    cand = SWARM_DIR / f"{path_or_name}.yaml"
+    if not Path(path_or_name).is_file() and cand.is_file():
+        return cand
+    return resolve_mission_path(path_or_name)
+
+
 def is_swarm_file(path_or_name: str | Path) -> bool:
     """True when the mission file has a ``vehicles:`` list (a swarm mission)."""
     try:
-        path = resolve_mission_path(path_or_name)
+        path = resolve_swarm_path(path_or_name)
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except (MissionError, OSError, UnicodeDecodeError, yaml.YAMLError):
         return False  # load_mission reports it properly
@@ -82,7 +99,7 @@ def is_swarm_file(path_or_name: str | Path) -> bool:
 
 def load_swarm(path_or_name: str | Path) -> list[tuple[int, Mission]]:
     """A swarm mission file -> ``(sysid, Mission)`` per vehicle (see the module docstring)."""
-    path = resolve_mission_path(path_or_name)
+    path = resolve_swarm_path(path_or_name)
     source = str(path)
     try:
         data = yaml.safe_load(path.read_text(encoding="utf-8"))

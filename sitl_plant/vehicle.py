@@ -308,8 +308,13 @@ class Vehicle:
         self.volts = np.zeros(4)
         self._packed_plant: Plant | None = None
         self._packed = np.zeros(0)
+        sl = self.model.layout.slices
+        self._fast_truth_slices = (
+            tuple(sl[n] for n in ("position_ned_m", "velocity_ned_mps", "quaternion",
+                                  "rates_frd_rad_s", "motor_speed_rad_s"))
+            if self.model.name == "full" else None)
         # sensors, battery
-        self._truth = self.plant.truth()
+        self._truth = self._plant_truth()
         self._prev_vel = np.array(self._truth.velocity_ned_mps, dtype=float)
         self._build_sensors()
         # mission
@@ -364,6 +369,24 @@ class Vehicle:
         return bool(t.position_ned_m[2] >= self.plant.params.ground_down_m - GROUND_TOLERANCE_M
                     and abs(t.velocity_ned_mps[2]) < 0.3)
 
+    def _plant_truth(self) -> Truth:
+        """``plant.truth()``; for the full model the same quantities in scalar code (the
+        numpy version costs ~35 us a tick; tests/test_vehicle_sensors.py compares them)."""
+        if self._fast_truth_slices is None:
+            return self.plant.truth()
+        x = self.plant.x
+        sp, sv, sq, sr, sw = self._fast_truth_slices
+        q = x[sq].copy()
+        w, qx, qy, qz = q.tolist()
+        euler = np.array([
+            math.atan2(2 * (w * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy)),
+            math.asin(min(max(2 * (w * qy - qz * qx), -1.0), 1.0)),
+            math.atan2(2 * (w * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz)),
+        ])
+        return Truth(position_ned_m=x[sp].copy(), velocity_ned_mps=x[sv].copy(), quaternion=q,
+                     euler_rad=euler, rates_frd_rad_s=x[sr].copy(),
+                     motor_speed_rad_s=x[sw].copy())
+
     @property
     def substeps(self) -> int:
         """Physics steps per on-board tick."""
@@ -400,7 +423,7 @@ class Vehicle:
     def after_physics(self) -> None:
         """Second half of a tick, once ``self.plant`` holds the state at the tick's end."""
         self._ticks += 1
-        self._truth = self.plant.truth()
+        self._truth = self._plant_truth()
         self._sample_sensors()
         self._telemetry(self.t_s)
 

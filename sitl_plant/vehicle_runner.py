@@ -3,6 +3,8 @@
 ``run_vehicle`` is the loop of ``gcs sitl``: every ``poll_period_s`` (deadline-scheduled,
 ``next = start + k * period``) it reads every transport, hands the frames to the vehicle, steps
 the vehicle up to the clock's time and sends what the vehicle produced to every transport.
+Between deadlines it waits in ``select`` on the transports, so frames that arrive are handled
+and answered at once rather than at the next period.
 With a ``RealTimeClock`` that is real time; with a ``SimClock`` it runs as fast as it can.
 ``VehicleThread`` runs the same loop on a thread (for in-process real-time tests).
 ``run_fleet`` is the same loop over a ``sitl_plant.fleet.Fleet`` (``gcs sitl --count N``), each
@@ -12,6 +14,7 @@ vehicle with its own transports.
 from __future__ import annotations
 
 import logging
+import select
 import threading
 from collections.abc import Callable, Sequence
 from typing import Protocol
@@ -84,7 +87,25 @@ def _run(step_until: Callable[[float], None], t0_s: float,
         if clock.now() > nxt + 0.5:  # far behind (suspended?): re-anchor instead of bursting
             start = clock.now() - k * poll_period_s
             nxt = start + k * poll_period_s
-        clock.sleep_until(nxt)
+        _wait(endpoints, clock, nxt)
+
+
+def _wait(endpoints: Sequence[tuple[Vehicle, Sequence[FrameTransport]]], clock: Clock,
+          until_s: float) -> None:
+    """Sleep until ``until_s``; on the wall clock, wake for every frame that arrives and answer
+    it at once (a TIMESYNC or PING reply need not wait for the next poll period)."""
+    fds = [tr.fileno() for _, trs in endpoints for tr in trs
+           if callable(getattr(tr, "fileno", None))]
+    if not clock.is_realtime or not fds or any(fd is None for fd in fds):
+        clock.sleep_until(until_s)
+        return
+    while (wait := until_s - clock.now()) > 0:
+        ready, _, _ = select.select(fds, [], [], wait)
+        if not ready:
+            break
+        for vehicle, transports in endpoints:
+            _receive(vehicle, transports)
+            _send(vehicle, transports)
 
 
 def run_vehicle(

@@ -130,11 +130,13 @@ def test_that_bad_fly_input_exits_2_and_flies_nothing(capsys, tmp_path, argv, ne
 
 def test_that_a_bad_mission_file_names_the_field_and_line(capsys, tmp_path):
     bad = tmp_path / "bad.yaml"
-    bad.write_text(Path(SHORT).read_text().replace("speed_mps: 2.0", "speed_mps: -2.0"))
+    text = Path(SHORT).read_text().replace("speed_mps: 2.0", "speed_mps: -2.0")
+    bad.write_text(text)
+    line = next(i for i, ln in enumerate(text.splitlines(), 1) if "speed_mps: -2.0" in ln)
     code = main(["fly", str(bad), "--no-zenoh", "--out", str(tmp_path / "never")])
     err = capsys.readouterr().err
     assert code == 2
-    assert "speed_mps" in err and "line" in err
+    assert f"bad.yaml:{line}:" in err and "speed_mps" in err
     assert not (tmp_path / "never").exists()
 
 
@@ -147,3 +149,11 @@ def test_that_link_latency_costs_tracking():
     assert slow["completed"] and base["completed"]
     assert slow["link"]["uplink"]["latency_p50_ms"] > base["link"]["uplink"]["latency_p50_ms"]
     assert np.isfinite(slow["cross_track_rms_m"])
+
+
+def test_that_fly_count_flies_several_vehicles(capsys, tmp_path):
+    code = main(["fly", SHORT, "--count", "2", "--json", "--no-zenoh", "--out", str(tmp_path)])
+    assert code == 0
+    m = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert [v["sysid"] for v in m["vehicles"]] == [1, 2]
+    assert m["summary"]["completed"] == 2

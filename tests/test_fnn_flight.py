@@ -183,3 +183,71 @@ def test_that_fnn_holds_the_track_in_an_8_5_mps_crosswind_without_retraining():
                        extra_wind_ned_mps=(0.0, 8.5, 0.0))).metrics
     assert m["completed"] and not m["crashed"]
     assert m["cross_track_rms_m"] <= 0.085
+
+
+def _hierarchy_at_rest():
+    from fnn.hierarchy import FnnHierarchy, TeacherLaws
+
+    cfg = load_config()
+    return FnnHierarchy(TeacherLaws(cfg), cfg, _params(), "offboard-motors"), cfg
+
+
+def _step_n(h, target, n=50):
+    from sitl_plant.control_types import StateEstimate
+
+    est = StateEstimate(0.0, position_ned_m=np.array([0.0, 0.0, -1.0]))
+    for k in range(n):
+        h.update(0.02 * k, est, target)
+
+
+def test_that_a_far_set_point_does_not_wind_the_position_integral_up():
+    from sitl_plant.control_types import PositionTarget
+
+    h, cfg = _hierarchy_at_rest()
+    lim = cfg.loops["north"].i_error_max
+    # beyond twice i_error_max nothing is integrated (the vehicle is chasing, not disturbed)
+    _step_n(h, PositionTarget(np.array([2.5 * lim, 0.0, -1.0])))
+    assert h.integral[0] == 0.0
+    # a small steady error is integrated at w e per second (w = 1, static): 50 steps of 20 ms
+    # (the first step counts one period)
+    h.reset()
+    _step_n(h, PositionTarget(np.array([0.5 * lim, 0.0, -1.0])))
+    np.testing.assert_allclose(h.integral[0], 0.5 * lim * 0.02 * 50, rtol=1e-9)
+
+
+def test_that_the_position_integral_holds_while_the_reference_accelerates():
+    from sitl_plant.control_types import PositionTarget
+
+    h, cfg = _hierarchy_at_rest()
+    assert cfg.integral_accel_gate_mps2 > 0
+    a = np.array([2.0 * cfg.integral_accel_gate_mps2, 0.0, 0.0])
+    _step_n(h, PositionTarget(np.array([0.1, 0.0, -1.0]), np.zeros(3), 0.0, a))
+    assert h.integral[0] == 0.0
+
+
+def test_that_the_adapters_error_gain_is_a_scaling_of_its_normalised_errors():
+    loops = tuple(range(len(LOOPS)))
+    gained = FuzzyAdaptation(AdaptationConfig(error_gain=20.0, loops=loops), len(LOOPS))
+    plain = FuzzyAdaptation(AdaptationConfig(error_gain=1.0, loops=loops), len(LOOPS))
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        e, e_dot = rng.normal(0, 0.03, len(LOOPS)), rng.normal(0, 0.1, len(LOOPS))
+        w = gained.update(0.02, e, e_dot)
+        ref = plain.update(0.02, np.clip(20 * e, -1, 1), np.clip(20 * e_dot, -3, 3))
+    np.testing.assert_allclose(w, ref, rtol=1e-12)
+    assert w.max() > 1.05  # small errors now adapt (with gain 1 they stay in the ZO cell)
+
+
+def test_that_the_compiled_adaptation_step_equals_the_numpy_law_on_table_7_1():
+    cfg = AdaptationConfig(error_gain=20.0, loops=(0, 1, 2, 3))
+    fast, ref = FuzzyAdaptation(cfg, len(LOOPS)), FuzzyAdaptation(cfg, len(LOOPS))
+    rng = np.random.default_rng(5)
+    for k in range(400):
+        e, e_dot = rng.normal(0, 0.05, len(LOOPS)), rng.normal(0, 0.2, len(LOOPS))
+        if k % 40 == 0:
+            e *= 100.0  # beyond the universes too
+        w = fast.update(0.02, e, e_dot)
+        # the reference goes through fnn.fuzzy_infer.FuzzyAdjuster.sugeno in numpy
+        w_ref = ref.update_numpy(0.02, e, e_dot)
+        np.testing.assert_allclose(w, w_ref, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(fast.last_adjustment, ref.last_adjustment, rtol=0, atol=1e-12)

@@ -19,7 +19,7 @@ from gcs.fly_swarm import (
 from gcs.mission import MissionError, load_mission
 
 SHORT = str(Path(__file__).parent / "data" / "short-hop.yaml")
-SWARM = "configs/missions/swarm-three-hops.yaml"
+SWARM = "configs/swarms/three-hops.yaml"
 
 
 def test_that_each_vehicle_of_a_three_vehicle_swarm_flies_as_it_does_alone():
@@ -93,4 +93,5 @@ def test_that_the_swarm_benchmark_flies_two_vehicles_in_real_time_for_a_second()
 
     r = run_once(2, seconds=1.0)
     assert r["count"] == 2 and r["zenoh_samples"] > 20  # ~50 per vehicle-second
+    assert r["sysids_seen"] == [1, 2]  # one publisher, keys per sysid
     assert r["sim_over_wall"] > 0.5 and r["cpu_cores"] > 0

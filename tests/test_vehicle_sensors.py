@@ -136,3 +136,20 @@ def test_that_battery_voltage_sags_with_the_motors_draw():
     assert ss.current_battery / 100 == pytest.approx(i_total, rel=0.05)
     assert bs.voltages[0] * cells / 1000 == pytest.approx(ss.voltage_battery / 1000, abs=0.01)
     assert 0 < bs.current_consumed <= v.battery.drawn_mah  # sent at 1 Hz: up to 1 s ago
+
+
+@pytest.mark.parametrize("model", ["full", "thesis"])
+def test_that_the_vehicles_truth_is_the_models_truth(model):
+    v = make_vehicle(model)
+    g = LockstepGcs(v)
+    g.run(0.2)
+    assert g.arm() == ref.MAV_RESULT_ACCEPTED
+    assert g.command(ref.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, NAN) == ref.MAV_RESULT_ACCEPTED
+    g.run(2.0)
+    v.plant.x[6:10] = np.array([0.9, 0.1, -0.3, 0.2]) / np.linalg.norm([0.9, 0.1, -0.3, 0.2]) \
+        if model == "full" else v.plant.x[6:10]  # a tilted, yawed attitude
+    mine, ref_truth = v._plant_truth(), v.model.truth(v.plant.x)
+    for name in ("position_ned_m", "velocity_ned_mps", "quaternion", "euler_rad",
+                 "rates_frd_rad_s", "motor_speed_rad_s"):
+        np.testing.assert_allclose(getattr(mine, name), getattr(ref_truth, name), atol=1e-12,
+                                   err_msg=name)

@@ -8,11 +8,12 @@
 # the design the networks imitate; docs/FNN.md "Teacher").  e_scale, e_dot_scale, i_scale: the
 # input normalisation (network terms are spread over +-1 of the normalised input; the fuzzy
 # adjuster normalises e and e_dot by them too).  i_max: integrator clamp; i_error_max: errors
-# beyond it are not integrated.
+# up to it are integrated, the rate tapers to 0 at twice it (conditional integration).
 rate_hz: 50
 max_tilt_deg: 28            # seed section 8.0: roll and pitch demand <= 28 deg
 max_speed_mps: 18           # seed section 8.0: speed demand <= 18 m/s
-max_position_error_m: 3.0
+max_position_error_m: 20.0  # horizontal norm clip; a vehicle left behind (tilt-limited headwind) closes fast
+integral_accel_gate_mps2: 0.5  # position integrators off while the reference accelerates (ramps)
 motor_tau_c_s: 0.04         # the motor-lag lead (fnn.mixer.MotorLead), as the ground PID
 drag_feedforward: 1.0
 rate_derivative_filter_s: 0.02
@@ -24,3 +25,8 @@ loops:
   roll:     {kp: 36.0, kd: 9.0, ki: 10.0, out_max: 40.0, e_scale: 0.5, e_dot_scale: 3.0, i_scale: 0.2, i_max: 1.0, i_error_max: 0.2}
   pitch:    {kp: 36.0, kd: 9.0, ki: 10.0, out_max: 40.0, e_scale: 0.5, e_dot_scale: 3.0, i_scale: 0.2, i_max: 1.0, i_error_max: 0.2}
   yaw:      {kp: 3.0, kd: 3.0, ki: 1.0, out_max: 10.0, e_scale: 1.0, e_dot_scale: 2.0, i_scale: 0.5, i_max: 2.0, i_error_max: 0.3}
+# On-line adaptation (fnn/adaptation.py, AdaptationConfig).  error_gain: the normalised (e, ė)
+# are multiplied by it before the Table 7-1 inference; at 1 a well-tracking loop's errors
+# (~1e-2 of their scales) never left the ZO cell, so adapting and static flights were equal.
+adaptation:
+  error_gain: 20.0

@@ -1,7 +1,7 @@
 # Three vehicles, each with its own start and waypoints, sharing the rest of the mission.
-# `gcs fly-swarm swarm-three-hops`; each vehicles: entry overrides sysid, start_ned_m,
+# `gcs fly-swarm three-hops`; each vehicles: entry overrides sysid, start_ned_m,
 # waypoints (and optionally takeoff_alt_m, yaw_deg) of the fields above it.
-name: swarm-three-hops
+name: three-hops
 description: "Three vehicles 3 m apart hop 5 m north, one of them diagonally."
 duration_s: 20
 takeoff_alt_m: 1.0
