@@ -23,11 +23,17 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 
+# The long evaluations (not in CI): the fuzzy-neural controller against its targets
+# (docs/RESULTS.md) and the link-latency study (resumable; runs/sweeps/latency-study).
 eval: $(STAMP)
 	$(VENV)/bin/gcs eval
+	$(VENV)/bin/gcs sweep configs/sweeps/latency-study.yaml --out runs/sweeps/latency-study --resume
+	$(VENV)/bin/gcs report runs/sweeps/latency-study
 
 bench: $(STAMP)
 	$(VENV)/bin/gcs bench plant --json
+	$(VENV)/bin/gcs bench fnn --json
+	$(VENV)/bin/gcs bench swarm --json
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

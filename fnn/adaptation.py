@@ -37,28 +37,31 @@ from fnn.fuzzy_infer import FuzzyAdjuster
 
 
 @njit(cache=True)
-def _mu(x, c, n2, slope, is_gauss, j):  # pragma: no cover - compiled
-    d = x - c[j]
-    if is_gauss[j]:
-        return math.exp(d * d * n2[j])
-    return min(max(1.0 + slope[j] * d, 0.0), 1.0)
+def _mu(x, t, j):  # pragma: no cover - compiled
+    """Term ``j`` of a packed term set ``t`` (rows: centre, -1/(2 s^2), slope, is-Gaussian)."""
+    d = x - t[0, j]
+    if t[3, j] > 0.5:
+        return math.exp(d * d * t[1, j])
+    return min(max(1.0 + t[2, j] * d, 0.0), 1.0)
 
 
 @njit(cache=True)
-def _update_kernel(dt, e, e_dot, gain, ce, n2e, sle, ge, lo_e, hi_e, cd, n2d, sld, gd, lo_d,
-                   hi_d, singletons, a0, gamma, leak, w_min, w_max, mask, weights,
+def _update_kernel(dt, e, e_dot, k, te, td, singletons, mask, weights,
                    last_adjustment):  # pragma: no cover - compiled
     """Compiled ``FuzzyAdaptation.update``: ``FuzzyAdjuster.sugeno`` (product t-norm, rule
-    r = j * 7 + i for e_dot term j, e term i) and the update law, loop by loop."""
-    n_t = ce.shape[0]
+    r = j * 7 + i for e_dot term j, e term i) and the update law, loop by loop.  ``k``: error
+    gain, e universe lo/hi, e_dot universe lo/hi, rest adjustment, gamma, leak, w_min, w_max."""
+    gain, lo_e, hi_e, lo_d, hi_d, a0, gamma, leak, w_min, w_max = (
+        k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8], k[9])
+    n_t = te.shape[1]
     mu_e = np.empty(n_t)
     mu_d = np.empty(n_t)
-    for k in range(e.shape[0]):
-        x = min(max(min(max(gain * e[k], -1.0), 1.0), lo_e), hi_e)
-        y = min(max(min(max(gain * e_dot[k], -3.0), 3.0), lo_d), hi_d)
+    for n in range(e.shape[0]):
+        x = min(max(min(max(gain * e[n], -1.0), 1.0), lo_e), hi_e)
+        y = min(max(min(max(gain * e_dot[n], -3.0), 3.0), lo_d), hi_d)
         for j in range(n_t):
-            mu_e[j] = _mu(x, ce, n2e, sle, ge, j)
-            mu_d[j] = _mu(y, cd, n2d, sld, gd, j)
+            mu_e[j] = _mu(x, te, j)
+            mu_d[j] = _mu(y, td, j)
         num = 0.0
         den = 0.0
         for j in range(n_t):
@@ -67,11 +70,11 @@ def _update_kernel(dt, e, e_dot, gain, ce, n2e, sle, ge, lo_e, hi_e, cd, n2d, sl
                 num += w * singletons[j * n_t + i]
                 den += w
         a = max(num / den - a0, 0.0) / (1.0 - a0)
-        last_adjustment[k] = a
-        w_k = weights[k]
-        if mask[k]:
-            w_k = w_k + dt * (gamma * a * (w_max - w_k) - leak * (w_k - 1.0))
-        weights[k] = min(max(w_k, w_min), w_max)
+        last_adjustment[n] = a
+        w_n = weights[n]
+        if mask[n]:
+            w_n = w_n + dt * (gamma * a * (w_max - w_n) - leak * (w_n - 1.0))
+        weights[n] = min(max(w_n, w_min), w_max)
 
 
 @dataclass(frozen=True)
@@ -124,14 +127,13 @@ class FuzzyAdaptation:
         #: the adjustment at rest (e = ė = 0): Table 7-1's VVS cell blended with its
         #: neighbours' overlap; only what exceeds it drives the weights up
         self.rest_adjustment = float(self.adjuster.sugeno(0.0, 0.0))
-        ce, n2e, sle, ge = self.adjuster.e_terms._consts
-        cd, n2d, sld, gd = self.adjuster.e_dot_terms._consts
         et, dt_ = self.adjuster.e_terms, self.adjuster.e_dot_terms
-        f = np.ascontiguousarray
-        self._kernel_consts = (
-            f(ce, float), f(n2e, float), f(sle, float), f(ge, np.bool_), float(et.lo),
-            float(et.hi), f(cd, float), f(n2d, float), f(sld, float), f(gd, np.bool_),
-            float(dt_.lo), float(dt_.hi), f(self.adjuster._singletons, float))
+        self._k = np.array([config.error_gain, et.lo, et.hi, dt_.lo, dt_.hi,
+                            self.rest_adjustment, config.gamma_1_s, config.leak_1_s,
+                            config.w_min, config.w_max], dtype=np.float64)
+        self._te = np.array([np.asarray(v, float) for v in et._consts])
+        self._td = np.array([np.asarray(v, float) for v in dt_._consts])
+        self._singletons = np.ascontiguousarray(self.adjuster._singletons, dtype=np.float64)
         self.initial = np.ones(n_loops) if initial is None else \
             np.clip(np.asarray(initial, float), config.w_min, config.w_max)
         self.reset()
@@ -143,14 +145,12 @@ class FuzzyAdaptation:
     def update(self, dt_s: float, e_norm, e_dot_norm) -> np.ndarray:
         """One step: normalised (e, ė) per loop -> the weights (n_loops,) (compiled;
         :meth:`update_numpy` is the same law through ``FuzzyAdjuster.sugeno``)."""
-        c = self.config
         e = np.ascontiguousarray(e_norm, dtype=np.float64)
         n = len(e)
         w = self.weights[:n].copy()
         adj = np.empty(n)
         _update_kernel(float(dt_s), e, np.ascontiguousarray(e_dot_norm, dtype=np.float64),
-                       c.error_gain, *self._kernel_consts, self.rest_adjustment, c.gamma_1_s,
-                       c.leak_1_s, c.w_min, c.w_max, self.mask[:n].copy(), w, adj)
+                       self._k, self._te, self._td, self._singletons, self.mask, w, adj)
         self.weights[:n] = w
         self.last_adjustment[:n] = adj
         return self.weights

@@ -35,7 +35,7 @@ import yaml
 from numba import njit
 
 from fnn.mixer import Mixer, MotorLead, max_collective_thrust_n, thrust_norm_from_newtons
-from fnn.pid import attitude_error_frd, attitude_from_thrust_vector
+from fnn.pid import attitude_error_frd
 from sitl_plant.control_types import AttitudeTarget, PositionTarget, StateEstimate
 from sitl_plant.params import VehicleParams
 
@@ -353,6 +353,32 @@ def _floats(v) -> list[float]:
     return v.tolist() if isinstance(v, np.ndarray) else [float(x) for x in v]
 
 
+def _thrust_attitude(fx: float, fy: float, fz: float, yaw: float) -> tuple[float, ...]:
+    """``fnn.pid.attitude_from_thrust_vector`` in scalars (quaternion wxyz as a tuple)."""
+    n = max(math.sqrt(fx * fx + fy * fy + fz * fz), 1e-9)
+    b0, b1, b2 = -fx / n, -fy / n, -fz / n
+    c, s = math.cos(yaw), math.sin(yaw)
+    roll = math.asin(min(max(s * b0 - c * b1, -1.0), 1.0))
+    pitch = math.atan2(c * b0 + s * b1, b2)
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+
+
+def _attitude_error(q, qd) -> tuple[float, float, float]:
+    """``fnn.pid.attitude_error_frd`` in scalars: 2 x the vector part of q^-1 q_d (short way)."""
+    aw, ax, ay, az = q
+    bw, bx, by, bz = qd
+    ax, ay, az = -ax, -ay, -az
+    w = aw * bw - ax * bx - ay * by - az * bz
+    k = 2.0 if w >= 0 else -2.0
+    return (k * (aw * bx + ax * bw + ay * bz - az * by),
+            k * (aw * by - ax * bz + ay * bw + az * bx),
+            k * (aw * bz + ax * by - ay * bx + az * bw))
+
+
 class FnnHierarchy:
     """Position controller over the four-part attitude controller (``fnn.controller.Controller``).
 
@@ -516,7 +542,7 @@ class FnnHierarchy:
         sat[0] = sat[1] = sat_h
         sat[3] = f_up_c != f_up
         q = _floats(estimate.quaternion)
-        q_des = attitude_from_thrust_vector((fx, fy, -f_up_c), float(target.yaw_rad))
+        q_des_t = _thrust_attitude(fx, fy, -f_up_c, float(target.yaw_rad))
         # collective: the vertical component divided by the present tilt's cosine
         r22 = 1.0 - 2.0 * (q[1] ** 2 + q[2] ** 2)
         thrust_n = min(f_up_c / max(r22, 0.5), self._max_thrust_n)
@@ -525,11 +551,11 @@ class FnnHierarchy:
         li[3] = x_thr
         if self.mode == "offboard-attitude":
             self._adapt(dt)
-            return AttitudeTarget(quaternion=q_des,
+            return AttitudeTarget(quaternion=np.array(q_des_t),
                                   thrust_norm=thrust_norm_from_newtons(thrust_n, p))
-        err_att = attitude_error_frd(q, q_des)
+        err_att = _attitude_error(q, q_des_t)
         rates = _floats(estimate.rates_frd_rad_s)
-        self._integrate(slice(4, 7), err_att, dt)
+        self._integrate(slice(4, 7), np.array(err_att), dt)
         i_r, i_p, i_y = self.integral[4:].tolist()
         x_rot = np.array([[err_att[0], -rates[0], i_r], [err_att[1], -rates[1], i_p],
                           [err_att[2], -rates[2], i_y]])
