@@ -52,6 +52,8 @@ def fly_command(
     latency_ms: float | None = typer.Option(None, "--latency-ms",
                                             help="override the round-trip link latency"),
     sensor_noise: bool = typer.Option(True, "--sensor-noise/--no-sensor-noise"),
+    onboard: str = typer.Option("pid", "--onboard",
+                                help="the vehicle's on-board loops: pid or fnn (FnnOnboard)"),
     compensated: bool = typer.Option(False, "--compensated",
                                      help="full plant: thrust corrected by the chapter 6 network"),
     controller_file: Path | None = typer.Option(None, "--controller-file"),
@@ -106,7 +108,7 @@ def fly_command(
             mission=mission, controller=controller, mode=mode, plant=plant, link=link,
             lockstep=lockstep and connect is None, seed=seed, connect=connect, out_dir=out,
             predict=predict, latency_ms=latency_ms, sensor_noise=sensor_noise,
-            compensated=compensated,
+            compensated=compensated, onboard=onboard,
             controller_file=controller_file, save_adapted=save_adapted, telemetry=telemetry,
             on_tick=on_tick,
         )

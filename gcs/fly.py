@@ -71,6 +71,7 @@ class FlyOptions:
     on_tick: Callable[[GroundStation, float], None] | None = None
     stop_after_s: float | None = None  # stop the loop early (tests of killed runs)
     compensated: bool = False  # the full model's thrust corrected by the chapter 6 network
+    onboard: str = "pid"  # the vehicle's on-board loops: "pid" or "fnn" (FnnOnboard)
 
 
 @dataclass
@@ -88,6 +89,9 @@ def _validate(opts: FlyOptions) -> None:
             f"--plant: unknown plant {opts.plant!r}; choose one of {', '.join(MODEL_NAMES)}")
     if not (0.1 <= opts.mass_scale <= 10):
         raise BadInputError(f"mass_scale must be within 0.1..10, got {opts.mass_scale}")
+    if opts.onboard not in ONBOARD:
+        raise BadInputError(f"--onboard: unknown on-board controller {opts.onboard!r}; choose "
+                            f"{' or '.join(ONBOARD)}")
     if opts.compensated and opts.plant != "full":
         raise BadInputError(
             "--compensated corrects the full model's thrust curve: use --plant full")
@@ -123,6 +127,25 @@ def link_for(mission: Mission, opts: FlyOptions) -> LinkProfile:
                           uplink=replace(profile.uplink, latency_ms=half),
                           downlink=replace(profile.downlink, latency_ms=half))
     return profile
+
+
+ONBOARD = ("pid", "fnn")
+
+
+def onboard_controller(name: str, model, params: VehicleParams,
+                       controller_file: Path | None = None):
+    """The vehicle's on-board loops (``OnboardController``): the cascaded PID, or the
+    fuzzy-neural attitude controller (``fnn.flight.FnnOnboard``) injected into the SITL."""
+    if name == "pid":
+        from fnn.pid import OnboardPid
+
+        return OnboardPid.for_model(model, params)
+    if name == "fnn":
+        from fnn.flight import FnnOnboard
+
+        return FnnOnboard(model, params, weights_file=controller_file)
+    raise BadInputError(f"--onboard: unknown on-board controller {name!r}; choose "
+                        f"{' or '.join(ONBOARD)}")
 
 
 def make_controller(name: str, model, params: VehicleParams, mode: str,
@@ -204,7 +227,6 @@ class _World:
 
     def __init__(self, entries: list[tuple[int, Mission, VehicleParams]], opts: FlyOptions,
                  profile: LinkProfile, clock: Clock) -> None:
-        from fnn.pid import OnboardPid
         from sitl_plant.fleet import Fleet
         from sitl_plant.vehicle import Vehicle, VehicleConfig
 
@@ -216,7 +238,7 @@ class _World:
             vehicle_seed, link_seed = vehicle_seeds(opts.seed, sysid)
             wind = _wind_for(mission, opts.seed, opts)
             self.winds.append(wind)
-            onboard = OnboardPid.for_model(model, params)
+            onboard = onboard_controller(opts.onboard, model, params, opts.controller_file)
             start = mission.start_ned_m
             config = VehicleConfig(model=opts.plant, system_id=sysid,
                                    sensor_noise=opts.sensor_noise,

@@ -157,3 +157,15 @@ def test_that_fly_count_flies_several_vehicles(capsys, tmp_path):
     m = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert [v["sysid"] for v in m["vehicles"]] == [1, 2]
     assert m["summary"]["completed"] == 2
+
+
+def test_that_the_fnn_attitude_loop_flies_inside_the_vehicle():
+    """offboard-attitude with the fuzzy-neural attitude controller injected into the SITL."""
+    m = fly(FlyOptions(mission=SHORT, mode="offboard-attitude", onboard="fnn",
+                       write_records=False)).metrics
+    assert m["completed"] and not m["crashed"]
+
+
+def test_that_an_unknown_onboard_controller_is_bad_input(capsys):
+    code = main(["fly", SHORT, "--onboard", "magic", "--no-zenoh", "--json"])
+    assert code == 2 and "--onboard" in capsys.readouterr().err
