@@ -4,9 +4,9 @@ Inputs are decoded MAVLink messages (read by attribute, as pymavlink delivers th
 LOCAL_POSITION_NED (the motion-capture position), ATTITUDE / ATTITUDE_QUATERNION (attitude and
 rates), HIGHRES_IMU (gyro).  Velocity is differentiated from the position stream on the vehicle's
 sample timestamps (not arrival times, so link jitter does not enter it) and lightly low-pass
-filtered.  With ``predict`` on, the estimate is propagated forward by its age (time since the
+filtered.  With ``predict`` on, the position is propagated forward by its age (time since the
 vehicle sampled it, through the TIMESYNC clock offset) plus the uplink delay, so the command is
-computed for the state it will meet on arrival.
+computed for the state it will meet on arrival (the attitude only with ``predict_attitude``).
 """
 
 from __future__ import annotations
@@ -24,6 +24,11 @@ from sitl_plant.control_types import StateEstimate
 class EstimatorConfig:
     velocity_filter_s: float = 0.01  # first-order smoothing of the differentiated position
     predict: bool = True
+    #: also extrapolate the attitude by the rates.  Off by default: measured on the constant
+    #: crosswind (docs/RESULTS.md), extrapolating attitude with delayed rates acts as a lead
+    #: with high-frequency gain and halved the PID's flyable latency in offboard-motors
+    #: (75 ms instead of 125 ms); predicting position and velocity only keeps 125 ms.
+    predict_attitude: bool = False
     uplink_delay_s: float = 0.0  # added to the measured age when predicting
     velocity_source: str = "position"  # or "vehicle" (LOCAL_POSITION_NED vx, vy, vz)
 
@@ -115,7 +120,8 @@ class StateEstimator:
         if self.config.predict:
             h = self.age_s(ground_now_s) + self.config.uplink_delay_s
             pos = pos + vel * h
-            euler = euler + self._rates * h  # small-angle propagation of the attitude
+            if self.config.predict_attitude:
+                euler = euler + self._rates * h  # small-angle propagation of the attitude
         return StateEstimate(
             t_s=ground_now_s,
             position_ned_m=pos,
