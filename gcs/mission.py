@@ -295,6 +295,30 @@ def _clean_loc(loc: tuple) -> tuple:
         ("function-", "tuple[", "nullable[", "union[", "literal[")))
 
 
+def validation_field(exc: ValidationError) -> tuple[tuple, str]:
+    """(location, why) of a pydantic error's first entry, in this module's words (a field
+    error raised by a model validator names its own field); also used for sweep specs."""
+    err = exc.errors()[0]
+    ctx_err = (err.get("ctx") or {}).get("error")
+    if isinstance(ctx_err, _FieldError):
+        loc = tuple(_clean_loc(tuple(err["loc"]))) + _parse_dotted(ctx_err.field)
+        why = ctx_err.why
+    else:
+        loc = _clean_loc(tuple(err["loc"]))
+        why = err["msg"].removeprefix("Value error, ")
+        if err["type"] == "extra_forbidden":
+            why = "unknown field"
+        elif err["type"] == "missing" and loc and isinstance(loc[-1], int):
+            why = f"too few values (item {loc[-1]} missing)"
+            loc = loc[:-1]
+        elif err["type"] == "missing":
+            why = "required field missing"
+    more = len(exc.errors()) - 1
+    if more:
+        why += f" (and {more} more error{'s' if more > 1 else ''})"
+    return loc, why
+
+
 def mission_from_data(data: Any, source: str = "<dict>",
                       lines: dict[tuple, int] | None = None) -> Mission:
     """Validate plain data into a :class:`Mission`; errors name the field (and line)."""
@@ -305,24 +329,7 @@ def mission_from_data(data: Any, source: str = "<dict>",
     try:
         mission = Mission.model_validate(data)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        ctx_err = (err.get("ctx") or {}).get("error")
-        if isinstance(ctx_err, _FieldError):
-            loc = tuple(_clean_loc(tuple(err["loc"]))) + _parse_dotted(ctx_err.field)
-            why = ctx_err.why
-        else:
-            loc = _clean_loc(tuple(err["loc"]))
-            why = err["msg"].removeprefix("Value error, ")
-            if err["type"] == "extra_forbidden":
-                why = "unknown field"
-            elif err["type"] == "missing" and loc and isinstance(loc[-1], int):
-                why = f"too few values (item {loc[-1]} missing)"
-                loc = loc[:-1]
-            elif err["type"] == "missing":
-                why = "required field missing"
-        more = len(exc.errors()) - 1
-        if more:
-            why += f" (and {more} more error{'s' if more > 1 else ''})"
+        loc, why = validation_field(exc)
         raise MissionError(source, _dotted(loc), why, _line_of(loc, lines)) from None
     _check_references(mission, source, lines)
     return mission

@@ -47,13 +47,12 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from gcs.errors import BadInputError, GcsError
 from gcs.mission import (
     MissionError,
-    _clean_loc,
     _compose_with_lines,
     _dotted,
     _FieldError,
     _line_of,
-    _parse_dotted,
     resolve_mission_path,
+    validation_field,
 )
 
 log = logging.getLogger(__name__)
@@ -268,28 +267,6 @@ class RunParams:
 
 # ---- loading ---------------------------------------------------------------------------------
 
-def _validation_field(exc: ValidationError) -> tuple[tuple, str]:
-    """(location, why) of the first error, the way :func:`gcs.mission.mission_from_data` says
-    it."""
-    err = exc.errors()[0]
-    ctx_err = (err.get("ctx") or {}).get("error")
-    if isinstance(ctx_err, _FieldError):
-        return _clean_loc(tuple(err["loc"])) + _parse_dotted(ctx_err.field), ctx_err.why
-    loc = _clean_loc(tuple(err["loc"]))
-    why = err["msg"].removeprefix("Value error, ")
-    if err["type"] == "extra_forbidden":
-        why = "unknown field"
-    elif err["type"] == "missing" and loc and isinstance(loc[-1], int):
-        why = f"too few values (item {loc[-1]} missing)"
-        loc = loc[:-1]
-    elif err["type"] == "missing":
-        why = "required field missing"
-    more = len(exc.errors()) - 1
-    if more:
-        why += f" (and {more} more error{'s' if more > 1 else ''})"
-    return loc, why
-
-
 def spec_from_data(data: Any, source: str = "<dict>", lines: dict[tuple, int] | None = None,
                    base_dir: Path | None = None, check_references: bool = True) -> SweepSpec:
     """Validate plain data into a :class:`SweepSpec`; errors name the field (and line).
@@ -303,7 +280,7 @@ def spec_from_data(data: Any, source: str = "<dict>", lines: dict[tuple, int] | 
     try:
         spec = SweepSpec.model_validate(data)
     except ValidationError as exc:
-        loc, why = _validation_field(exc)
+        loc, why = validation_field(exc)
         loc = tuple(p for p in loc if p != "")
         raise SweepSpecError(source, _dotted(loc).replace(".[", "["), why,
                              _line_of(loc, lines)) from None
