@@ -101,7 +101,7 @@ def run_demo(out_root: Path = Path("runs/demo"), controller: str | None = None,
         open_session_raw,
     )
 
-    console = Console(width=140, quiet=quiet)
+    console = Console(width=160, quiet=quiet)
     controller = controller or best_controller()
     console.print(f"[bold]fnn-gcs demo[/]: the seed's chapter 8 missions, controller "
                   f"[bold]{controller}[/], link usb-radio-20ms, lockstep clock")
@@ -143,7 +143,8 @@ def run_demo(out_root: Path = Path("runs/demo"), controller: str | None = None,
         publisher.close()
     report = write_report(dirs, out_root / "report.md")
     table = Table(title="Chapter 8 missions")
-    for col in ("mission", "completed", "crashed", "cross-track rms m", "cross-track max m",
+    table.add_column("mission", no_wrap=True)
+    for col in ("completed", "crashed", "cross-track rms m", "cross-track max m",
                 "altitude max dev m", "speed rms err m/s", "arrival err m", "arrival time s"):
         table.add_column(col)
     for m in results:
