@@ -34,6 +34,7 @@ import numpy as np
 import yaml
 from numba import njit
 
+from fnn.adaptation import _update_kernel
 from fnn.mixer import Mixer, MotorLead, max_collective_thrust_n, thrust_norm_from_newtons
 from fnn.pid import attitude_error_frd
 from sitl_plant.control_types import AttitudeTarget, PositionTarget, StateEstimate
@@ -379,6 +380,168 @@ def _attitude_error(q, qd) -> tuple[float, float, float]:
             k * (aw * bz + ax * by - ay * bx + az * bw))
 
 
+_thrust_attitude_nb = njit(cache=True)(_thrust_attitude)
+_attitude_error_nb = njit(cache=True)(_attitude_error)
+
+#: ``_fused_step``'s input vector: position 3, velocity 3, reference velocity 3, has-position,
+#: reference position 3, has-acceleration, reference acceleration 3, yaw, quaternion 4, rates 3
+_IN_SIZE = 25
+#: its status (``out[4]``): volts in out[0:4]; an attitude target (quaternion out[6:10]); the
+#: allocation left [0, F_max] (``FnnHierarchy._motors`` desaturates in Python)
+_ST_VOLTS, _ST_ATTITUDE, _ST_DESATURATE = 0.0, 1.0, 2.0
+
+
+@njit(cache=True)
+def _fused_step(dt, s, c, st, integral, weights, saturated, i_err_max, i_max,
+                gp, gt, gr, ad_on, ad_k, ad_te, ad_td, ad_single, ad_mask, ad_w, ad_last,
+                e_scale, e_dot_scale, vss_hat, li, lo, out):  # pragma: no cover - compiled
+    """``FnnHierarchy.update`` (networks, seed's static thrust law, ``measured_speed=False``)
+    in one compiled call: the same formulas in the same order as the Python path, which stays
+    the reference (``tests/test_fnn_flight.py`` checks them equal).  ``c``: max speed, max
+    position error, accel gate, gate tau, drag k, rate-derivative filter, mass, gravity, min /
+    max thrust, tan tilt, inertia 3, 2 l, yaw gain, F_max, thrust per volt^2, V_max, lead
+    (quad, speed constant, gain, tau_c), lead enabled, attitude mode.  ``st``: has last vz
+    error, last vz error, its filtered rate, the gate's memory 3."""
+    rx, ry, rz = s[6], s[7], s[8]
+    n = math.hypot(rx, ry)
+    if n > c[0]:
+        rx, ry = rx * (c[0] / n), ry * (c[0] / n)
+    if s[9] > 0.5:
+        ex, ey, ez = s[10] - s[0], s[11] - s[1], s[12] - s[2]
+    else:
+        ex = ey = ez = 0.0
+    lim = c[1]
+    n = math.hypot(ex, ey)
+    if n > lim:
+        ex, ey = ex * (lim / n), ey * (lim / n)
+    ez = min(max(ez, -lim), lim)
+    evx, evy, evz = rx - s[3], ry - s[4], rz - s[5]
+    if s[13] > 0.5:
+        ax_ref, ay_ref, az_ref = s[14], s[15], s[16]
+    else:
+        ax_ref = ay_ref = az_ref = 0.0
+    gate = np.ones(3)
+    if c[2] > 0:
+        decay = math.exp(-dt / c[3]) if c[3] > 0 else 0.0
+        st[3] = max(abs(ax_ref), st[3] * decay)
+        st[4] = max(abs(ay_ref), st[4] * decay)
+        st[5] = max(abs(az_ref), st[5] * decay)
+        g = c[2]
+        gate[0] = max(1.0 - st[3] / g, 0.0)
+        gate[1] = max(1.0 - st[4] / g, 0.0)
+        gate[2] = max(1.0 - st[5] / g, 0.0)
+    err = np.empty(3)
+    err[0], err[1], err[2] = ex, ey, ez
+    _integrate_kernel(integral, weights, saturated, i_err_max, i_max, err, gate, dt, 0)
+    x_pos = np.empty((3, 3))
+    x_pos[0, 0], x_pos[0, 1], x_pos[0, 2] = ex, evx, integral[0]
+    x_pos[1, 0], x_pos[1, 1], x_pos[1, 2] = ey, evy, integral[1]
+    x_pos[2, 0], x_pos[2, 1], x_pos[2, 2] = ez, evz, integral[2]
+    u_pos = np.empty(3)
+    _anfis_group_kernel(x_pos, gp[0], gp[1], gp[2], gp[3], gp[4], gp[5], gp[6], u_pos)
+    un, ue, ud = u_pos[0], u_pos[1], u_pos[2]
+    dk = c[4]
+    acc_x = un + dk * abs(rx) * rx + ax_ref
+    acc_y = ue + dk * abs(ry) * ry + ay_ref
+    vz_err = rz + ud - s[5]
+    if st[0] > 0.5 and dt > 0:
+        raw = (vz_err - st[1]) / dt
+        k = c[5]
+        a = dt / (k + dt) if k > 0 else 1.0
+        st[2] += a * (raw - st[2])
+    st[0], st[1] = 1.0, vz_err
+    e1 = np.empty(1)
+    e1[0] = -vz_err
+    _integrate_kernel(integral, weights, saturated, i_err_max, i_max, e1, np.ones(1), dt, 3)
+    x_thr = np.empty((1, 3))
+    x_thr[0, 0], x_thr[0, 1], x_thr[0, 2] = -vz_err, -st[2], integral[3]
+    u1 = np.empty(1)
+    _anfis_group_kernel(x_thr, gt[0], gt[1], gt[2], gt[3], gt[4], gt[5], gt[6], u1)
+    u_up = u1[0]
+    acc_z = -u_up + az_ref
+    m = c[6]
+    f_up = m * (c[7] - acc_z)
+    f_up_c = min(max(f_up, c[8]), c[9])
+    fx, fy = m * acc_x, m * acc_y
+    h_lim = f_up_c * c[10]
+    n = math.hypot(fx, fy)
+    sat_h = n > h_lim
+    if sat_h:
+        fx, fy = fx * (h_lim / n), fy * (h_lim / n)
+    saturated[0] = sat_h
+    saturated[1] = sat_h
+    saturated[3] = f_up_c != f_up
+    q = (s[18], s[19], s[20], s[21])
+    qd = _thrust_attitude_nb(fx, fy, -f_up_c, s[17])
+    r22 = 1.0 - 2.0 * (q[1] ** 2 + q[2] ** 2)
+    thrust_n = min(f_up_c / max(r22, 0.5), c[9])
+    li[:3] = x_pos
+    li[3] = x_thr[0]
+    out[5] = thrust_n
+    attitude = c[24] > 0.5
+    if attitude:
+        out[4] = _ST_ATTITUDE
+        out[6], out[7], out[8], out[9] = qd[0], qd[1], qd[2], qd[3]
+    else:
+        ea = _attitude_error_nb(q, qd)
+        w0, w1, w2 = s[22], s[23], s[24]
+        err[0], err[1], err[2] = ea[0], ea[1], ea[2]
+        gate[:] = 1.0
+        _integrate_kernel(integral, weights, saturated, i_err_max, i_max, err, gate, dt, 4)
+        x_rot = np.empty((3, 3))
+        x_rot[0, 0], x_rot[0, 1], x_rot[0, 2] = ea[0], -w0, integral[4]
+        x_rot[1, 0], x_rot[1, 1], x_rot[1, 2] = ea[1], -w1, integral[5]
+        x_rot[2, 0], x_rot[2, 1], x_rot[2, 2] = ea[2], -w2, integral[6]
+        alpha = np.empty(3)
+        _anfis_group_kernel(x_rot, gr[0], gr[1], gr[2], gr[3], gr[4], gr[5], gr[6], alpha)
+        li[4:] = x_rot
+        lo[:3] = u_pos
+        lo[3] = u_up
+        lo[4:] = alpha
+        # FnnHierarchy._motors, its common case
+        a0, a1, a2 = alpha[0], alpha[1], alpha[2]
+        ix, iy, iz = c[11], c[12], c[13]
+        tx = ix * a0 + (iz - iy) * w1 * w2
+        ty = iy * a1 + (ix - iz) * w2 * w0
+        tz = iz * a2 + (iy - ix) * w0 * w1
+        two_l, yaw_gain = c[14], c[15]
+        r, pc, y, b = tx / two_l, ty / two_l, tz / yaw_gain, thrust_n / 4.0
+        f = np.empty(4)
+        f[0], f[1], f[2], f[3] = b + pc + y, b + r - y, b - pc + y, b - r - y
+        fmax = c[16]
+        if f.min() >= 0.0 and f.max() <= fmax:
+            saturated[4] = saturated[5] = saturated[6] = False
+            out[4] = _ST_VOLTS
+            kv, vmax = c[17], c[18]
+            qa, kb, gain, tau_c = c[19], c[20], c[21], c[22]
+            for i in range(4):
+                vss = min(math.sqrt(min(max(f[i], 0.0), fmax) / kv), vmax)
+                if c[23] < 0.5:
+                    out[i] = min(max(vss, 0.0), vmax)
+                    continue
+                v0 = vss_hat[i]
+                omega = (-kb + math.sqrt(kb * kb + 4.0 * qa * max(v0, 0.0))) / (2.0 * qa)
+                tau_m = 1.0 / (gain * (kb + 2.0 * qa * max(omega, 0.0)))
+                u = min(max(v0 + (tau_m / tau_c) * (vss - v0), 0.0), vmax)
+                out[i] = u
+                vss_hat[i] = u + (v0 - u) * math.exp(-max(dt, 0.0) / tau_m)
+        else:
+            out[4] = _ST_DESATURATE
+    if ad_on:
+        na = 3 if attitude else 7
+        e = np.empty(na)
+        e_dot = np.empty(na)
+        for i in range(na):
+            e[i] = li[i, 0] / e_scale[i]
+            e_dot[i] = li[i, 1] / e_dot_scale[i]
+        adj = np.empty(na)
+        w = ad_w[:na].copy()
+        _update_kernel(dt, e, e_dot, ad_k, ad_te, ad_td, ad_single, ad_mask, w, adj)
+        ad_w[:na] = w
+        ad_last[:na] = adj
+        weights[:na] = ad_w[:na]
+
+
 class FnnHierarchy:
     """Position controller over the four-part attitude controller (``fnn.controller.Controller``).
 
@@ -429,6 +592,25 @@ class FnnHierarchy:
         self.period_s = 1.0 / config.rate_hz
         #: the integral input weights a flight starts from without adaptation (1 = as trained)
         self.base_integral_weights = np.ones(len(LOOPS))
+        #: the whole step in one compiled call (``_fused_step``) where it applies: the trained
+        #: networks and the seed's static thrust law; ``update_reference`` is the Python path
+        #: (set False to fly on it)
+        self.fast_path = isinstance(laws, NetworkBank) and self._seed_static
+        self._fast_attitude = mode == "offboard-attitude"
+        if isinstance(laws, NetworkBank):
+            self._fast_nets = tuple(laws.groups[g]._c_args for g in GROUPS)
+        self._fast_consts = np.array([
+            config.max_speed_mps, config.max_position_error_m, self._accel_gate, self._gate_tau,
+            self._drag_k, config.rate_derivative_filter_s, params.mass_kg, params.gravity_mps2,
+            self._min_thrust_n, self._max_thrust_n, self._tan_tilt, *self._inertia_t,
+            self._two_l, self._yaw_gain, self._fmax, self._thrust_per_volt2, self._max_volts,
+            *self._lead_consts, float(self.lead.enabled), float(self._fast_attitude)],
+            dtype=np.float64)
+        self._fast_in = np.zeros(_IN_SIZE)
+        self._fast_out = np.zeros(10)
+        self._no_adapter = (False, np.zeros(10), np.zeros((4, 7)), np.zeros((4, 7)),
+                            np.zeros(49), np.zeros(len(LOOPS), dtype=bool),
+                            np.zeros(len(LOOPS)), np.zeros(len(LOOPS)))
         self.reset()
 
     def reset(self) -> None:
@@ -438,6 +620,8 @@ class FnnHierarchy:
         self._last_vz_err: float | None = None
         self._vz_err_rate = 0.0
         self._gate_acc = [0.0, 0.0, 0.0]
+        #: the compiled path's copy of the four above (``_fused_step``'s ``st``)
+        self._fast_state = np.zeros(6)
         self._seeded = False
         self._saturated = np.zeros(len(LOOPS), dtype=bool)
         self.last_inputs = np.zeros((len(LOOPS), 3))
@@ -467,6 +651,59 @@ class FnnHierarchy:
 
     # -- the step ---------------------------------------------------------------------------
     def update(self, t_s: float, estimate: StateEstimate, target: PositionTarget):
+        if self.fast_path:
+            return self._update_fast(t_s, estimate, target)
+        return self.update_reference(t_s, estimate, target)
+
+    def _update_fast(self, t_s: float, estimate: StateEstimate, target: PositionTarget):
+        """``update_reference`` through ``_fused_step`` (inputs packed into one buffer)."""
+        dt = self._dt(t_s)
+        s = self._fast_in
+        s[0:3] = estimate.position_ned_m
+        s[3:6] = estimate.velocity_ned_mps
+        s[6:9] = target.velocity_ned_mps
+        pos, acc = target.position_ned_m, target.acceleration_ned_mps2
+        if pos is None:
+            s[9] = 0.0
+        else:
+            s[9] = 1.0
+            s[10:13] = pos
+        if acc is None:
+            s[13] = 0.0
+        else:
+            s[13] = 1.0
+            s[14:17] = acc
+        s[17] = target.yaw_rad
+        s[18:22] = estimate.quaternion
+        s[22:25] = estimate.rates_frd_rad_s
+        if not self._fast_attitude and not self._seeded:
+            self._seed_lead(estimate.motor_speed_rad_s)
+        ad = self.adapter
+        if ad is None:
+            ad_args = self._no_adapter
+        else:
+            ad_args = (True, ad._k, ad._te, ad._td, ad._singletons, ad.mask, ad.weights,
+                       ad.last_adjustment)
+        out = self._fast_out
+        gp, gt, gr = self._fast_nets
+        _fused_step(dt, s, self._fast_consts, self._fast_state, self.integral,
+                    self.integral_weights, self._saturated, self._i_err_max, self._i_max,
+                    gp, gt, gr, *ad_args, self._e_scale, self._e_dot_scale, self.lead._vss_hat,
+                    self.last_inputs, self.last_outputs, out)
+        status = out[4]
+        if status == _ST_VOLTS:
+            return out[:4].copy()
+        if status == _ST_ATTITUDE:
+            return AttitudeTarget(quaternion=out[6:10].copy(),
+                                  thrust_norm=thrust_norm_from_newtons(float(out[5]),
+                                                                       self.params))
+        # the allocation left [0, F_max]: the mixer desaturates (the adaptation, independent
+        # of the motors, has run)
+        return self._motors(dt, estimate, float(out[5]), self.last_outputs[4:].copy(),
+                            _floats(estimate.rates_frd_rad_s), measured_speed=False)
+
+    def update_reference(self, t_s: float, estimate: StateEstimate, target: PositionTarget):
+        """One step in Python (the reference of the compiled path)."""
         # scalar float arithmetic on the 3-vectors (numpy calls on 3-element arrays cost ~1 us
         # each; the networks, integrators and adaptation are compiled kernels)
         cfg, p = self.config, self.params
@@ -590,7 +827,6 @@ class FnnHierarchy:
         """Torques (inertia x alpha + gyroscopic) -> rotor thrusts (7-2) -> steady volts ->
         the motor lead.  The common case (the exact allocation fits in [0, F_max], the seed's
         static thrust law) is scalar arithmetic; otherwise ``fnn.mixer.Mixer`` desaturates."""
-        p = self.params
         w0, w1, w2 = rates.tolist() if isinstance(rates, np.ndarray) else rates
         a0, a1, a2 = alpha.tolist()
         ix, iy, iz = self._inertia_t
@@ -617,11 +853,7 @@ class FnnHierarchy:
             vss = self.mixer.thrusts_to_volts(np.asarray(f, float)).tolist()
         measured = estimate.motor_speed_rad_s
         if not self._seeded:
-            if measured is not None:
-                self.lead.reset(p.steady_voltage_v(np.asarray(measured, float)))
-            else:
-                self.lead.reset(np.full(4, p.hover_voltage_v))
-            self._seeded = True
+            self._seed_lead(measured)
         if measured_speed and measured is not None or not self.lead.enabled:
             return self.lead.command(dt, np.array(vss), measured if measured_speed else None)
         # fnn.mixer.MotorLead.command on its internal model, in scalars (same formulas): the
@@ -638,6 +870,15 @@ class FnnHierarchy:
             nxt[i] = u + (v0 - u) * math.exp(-max(dt, 0.0) / tau_m)
         self.lead.reset(nxt)
         return np.array(volts)
+
+    def _seed_lead(self, measured) -> None:
+        """The lead's model starts at the measured rotor speeds' V_ss (hover if none)."""
+        p = self.params
+        if measured is not None:
+            self.lead.reset(p.steady_voltage_v(np.asarray(measured, float)))
+        else:
+            self.lead.reset(np.full(4, p.hover_voltage_v))
+        self._seeded = True
 
     def _adapt(self, dt: float) -> None:
         if self.adapter is None:

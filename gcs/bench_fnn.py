@@ -6,8 +6,10 @@ seeded Generator, the same for every method, and no point is timed twice: skfuzz
 keeps its default result cache (``cache=True``), which returns stored results for repeated
 inputs -- cycling through a few points would time cache hits, not inference.
 
-``"hierarchy"``: one 50 Hz step of the whole fuzzy-neural controller (``bench_hierarchy``), and
-its seven networks alone (``networks_only``, three batched numpy calls).
+``"hierarchy"``: one 50 Hz step of the whole fuzzy-neural controller (``bench_hierarchy``; the
+compiled whole-step path, ``fnn.hierarchy._fused_step``), the same steps on its Python reference
+path (``python_reference``), and its seven networks alone (``networks_only``, three batched
+compiled calls).
 """
 
 from __future__ import annotations
@@ -70,6 +72,18 @@ def bench_fnn(calls: int = 2000, skfuzzy_calls: int = 100, n_points: int = 201,
     }
 
 
+def _step_times(ctrl, states, target, calls: int) -> list[float]:
+    """Sorted per-step timings (µs) of ``ctrl.update`` over ``states`` (the last one warms up)."""
+    ctrl.update(0.0, states[-1], target)
+    times = []
+    for k in range(calls):
+        t0 = time.perf_counter()
+        ctrl.update(0.02 * (k + 1), states[k], target)
+        times.append((time.perf_counter() - t0) * 1e6)
+    times.sort()
+    return times
+
+
 def bench_hierarchy(calls: int = 2000, seed: int = 0) -> dict:
     """One 50 Hz step of the whole fuzzy-neural hierarchy (``offboard-motors``: position ->
     throttle -> roll/pitch/yaw networks -> mixer -> lead, with the Table 7-1 adaptation), on
@@ -86,13 +100,11 @@ def bench_hierarchy(calls: int = 2000, seed: int = 0) -> dict:
     states = [StateEstimate(0.0, position_ned_m=rng.normal(0, 0.2, 3) + [0, 0, -1],
                             velocity_ned_mps=rng.normal(0, 0.3, 3) + [3.5, 0, 0],
                             rates_frd_rad_s=rng.normal(0, 0.2, 3)) for _ in range(calls + 1)]
-    ctrl.update(0.0, states[-1], target)
-    times = []
-    for k in range(calls):
-        t0 = time.perf_counter()
-        ctrl.update(0.02 * (k + 1), states[k], target)
-        times.append((time.perf_counter() - t0) * 1e6)
-    times.sort()
+    times = _step_times(ctrl, states, target, calls)
+    # the same steps on the Python path (the compiled path's reference), for comparison
+    ref = make_fnn_controller(make_model("full"), load_vehicle(), "offboard-motors", adapt=True)
+    ref.fast_path = False
+    ref_times = _step_times(ref, states, target, calls)
     laws = ctrl.laws
     xs = rng.normal(0, 0.5, (calls, 7, 3))
     net_times = []
@@ -108,5 +120,7 @@ def bench_hierarchy(calls: int = 2000, seed: int = 0) -> dict:
     return {"median_us": statistics.median(times), "p99_us": times[int(0.99 * (calls - 1))],
             "networks_only": {"median_us": statistics.median(net_times),
                               "p99_us": net_times[int(0.99 * (calls - 1))]},
+            "python_reference": {"median_us": statistics.median(ref_times),
+                                 "p99_us": ref_times[int(0.99 * (calls - 1))]},
             "calls": calls, "sub_controllers": 7, "rules_total": int(n_rules),
             "target_median_us": 50.0}

@@ -52,8 +52,9 @@ def fly_command(
     latency_ms: float | None = typer.Option(None, "--latency-ms",
                                             help="override the round-trip link latency"),
     sensor_noise: bool = typer.Option(True, "--sensor-noise/--no-sensor-noise"),
-    onboard: str = typer.Option("pid", "--onboard",
-                                help="the vehicle's on-board loops: pid or fnn (FnnOnboard)"),
+    onboard: str = typer.Option("auto", "--onboard",
+                                help="the vehicle's on-board loops: auto (fnn with the fnn "
+                                "controllers, else pid), pid or fnn"),
     compensated: bool = typer.Option(False, "--compensated",
                                      help="full plant: thrust corrected by the chapter 6 network"),
     controller_file: Path | None = typer.Option(None, "--controller-file"),

@@ -36,8 +36,18 @@ EXTRA_CASES = (
      {"extra_wind_ned_mps": (0.0, 8.5, 0.0)}),
     ("60 ms round trip, offboard-motors, thesis-constant-crosswind",
      "thesis-constant-crosswind", {"latency_ms": 60.0}),
-    ("200 ms round trip, offboard-attitude, thesis-constant-crosswind",
-     "thesis-constant-crosswind", {"latency_ms": 200.0, "mode": "offboard-attitude"}),
+    ("200 ms round trip, offboard-attitude (FNN attitude loop on board), "
+     "thesis-constant-crosswind",
+     "thesis-constant-crosswind", {"latency_ms": 200.0, "mode": "offboard-attitude",
+                                   "onboard": "fnn"}),
+    ("100 ms round trip, offboard-attitude (FNN attitude loop on board), "
+     "thesis-constant-crosswind",
+     "thesis-constant-crosswind", {"latency_ms": 100.0, "mode": "offboard-attitude",
+                                   "onboard": "fnn"}),
+    ("200 ms round trip, offboard-attitude (PID attitude loop on board), "
+     "thesis-constant-crosswind",
+     "thesis-constant-crosswind", {"latency_ms": 200.0, "mode": "offboard-attitude",
+                                   "onboard": "pid"}),
 )
 
 

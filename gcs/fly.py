@@ -71,7 +71,9 @@ class FlyOptions:
     on_tick: Callable[[GroundStation, float], None] | None = None
     stop_after_s: float | None = None  # stop the loop early (tests of killed runs)
     compensated: bool = False  # the full model's thrust corrected by the chapter 6 network
-    onboard: str = "pid"  # the vehicle's on-board loops: "pid" or "fnn" (FnnOnboard)
+    #: the vehicle's on-board loops: "pid", "fnn" (FnnOnboard), or "auto": the fuzzy-neural
+    #: attitude loop when the ground flies fnn / fnn-static, else the cascaded PID
+    onboard: str = "auto"
 
 
 @dataclass
@@ -129,7 +131,13 @@ def link_for(mission: Mission, opts: FlyOptions) -> LinkProfile:
     return profile
 
 
-ONBOARD = ("pid", "fnn")
+ONBOARD = ("auto", "pid", "fnn")
+
+
+def _onboard_name(opts: FlyOptions) -> str:
+    if opts.onboard != "auto":
+        return opts.onboard
+    return "fnn" if opts.controller in ("fnn", "fnn-static") else "pid"
 
 
 def onboard_controller(name: str, model, params: VehicleParams,
@@ -238,7 +246,8 @@ class _World:
             vehicle_seed, link_seed = vehicle_seeds(opts.seed, sysid)
             wind = _wind_for(mission, opts.seed, opts)
             self.winds.append(wind)
-            onboard = onboard_controller(opts.onboard, model, params, opts.controller_file)
+            onboard = onboard_controller(_onboard_name(opts), model, params,
+                                         opts.controller_file)
             start = mission.start_ned_m
             config = VehicleConfig(model=opts.plant, system_id=sysid,
                                    sensor_noise=opts.sensor_noise,

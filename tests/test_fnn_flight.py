@@ -267,3 +267,64 @@ def test_that_the_scalar_attitude_helpers_equal_fnn_pids_vector_ones():
         np.testing.assert_allclose(_thrust_attitude(*f, yaw), qd, rtol=0, atol=1e-12)
         np.testing.assert_allclose(_attitude_error(q, qd), attitude_error_frd(q, qd),
                                    rtol=0, atol=1e-12)
+
+
+def _random_step(rng, k):
+    """A state and a target for step ``k``: mostly near a hover at 3.5 m/s, with far
+    set-points, steep attitudes, fast rates (the allocation leaves [0, F_max]) and missing
+    position / acceleration references mixed in."""
+    from sitl_plant.control_types import PositionTarget, StateEstimate
+
+    wild = rng.random() < 0.2
+    q = np.array([1.0, 0.0, 0.0, 0.0]) + rng.normal(0, 0.6 if wild else 0.05, 4)
+    est = StateEstimate(
+        0.0, position_ned_m=rng.normal(0, 4.0 if wild else 0.3, 3) + [0, 0, -1],
+        velocity_ned_mps=rng.normal(0, 3.0 if wild else 0.3, 3) + [3.5, 0, 0],
+        quaternion=q / np.linalg.norm(q),
+        rates_frd_rad_s=rng.normal(0, 3.0 if wild else 0.2, 3),
+        motor_speed_rad_s=rng.uniform(200, 380, 4) if rng.random() < 0.5 else None)
+    target = PositionTarget(
+        None if rng.random() < 0.1 else rng.normal(0, 1.0, 3) + [0, 0, -1],
+        rng.normal(0, 8.0 if wild else 0.5, 3) + [3.5, 0, 0], float(rng.uniform(-3, 3)),
+        None if rng.random() < 0.3 else rng.normal(0, 2.0, 3) * (k % 50 < 10))
+    return est, target
+
+
+@pytest.mark.parametrize("mode", ["offboard-motors", "offboard-attitude"])
+def test_that_the_compiled_step_equals_the_python_reference_over_evolving_sequences(mode):
+    from fnn.hierarchy import _ST_DESATURATE
+    from sitl_plant.params import load_vehicle
+    from sitl_plant.plant import make_model
+
+    params = load_vehicle()
+    rng = np.random.default_rng(7)
+    statuses = set()
+    n_steps = 0
+    for model_name, adapt in (("full", True), ("full", False), ("thesis", True)):
+        model = make_model(model_name)
+        fast, ref = (make_fnn_controller(model, params, mode, adapt=adapt) for _ in range(2))
+        ref.fast_path = False
+        assert fast.fast_path
+        t = 0.0
+        for k in range(1000):
+            t += 0.02 if rng.random() < 0.9 else float(rng.choice([0.0, 0.005, 0.2]))
+            est, target = _random_step(rng, k)
+            a, b = fast.update(t, est, target), ref.update(t, est, target)
+            statuses.add(float(fast._fast_out[4]))
+            if mode == "offboard-attitude":
+                np.testing.assert_allclose(a.quaternion, b.quaternion, rtol=0, atol=1e-9)
+                assert abs(a.thrust_norm - b.thrust_norm) <= 1e-9
+            else:
+                np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
+                np.testing.assert_allclose(fast.lead.predicted_vss_v, ref.lead.predicted_vss_v,
+                                           rtol=0, atol=1e-9)
+            for name in ("integral", "integral_weights", "last_inputs", "last_outputs"):
+                np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=0,
+                                           atol=1e-9, err_msg=name)
+            np.testing.assert_array_equal(fast._saturated, ref._saturated)
+            n_steps += 1
+        assert fast.integral_weights.max() > 1.0 or not adapt  # the adaptation was exercised
+        assert np.abs(fast.integral).max() > 0
+    assert n_steps >= 2000
+    if mode == "offboard-motors":
+        assert _ST_DESATURATE in statuses  # the mixer's desaturation branch was exercised
