@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from netutil import free_udp_port
 
 from gcs.cli import main
 from links.clock import RealTimeClock
@@ -42,10 +43,6 @@ def test_that_bad_link_arguments_exit_2_naming_them(capsys, args, what):
     assert err.count("\n") == 1 and what in err
 
 
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def recv_frames(sock: socket.socket, n: int, timeout_s: float) -> list[tuple[float, bytes, tuple]]:

@@ -14,13 +14,13 @@ import json
 import math
 import os
 import select
-import socket
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from netutil import free_udp_port
 
 from gcs.cli import main
 from gcs.latency import LatencyConfig, run_connect, run_embedded, with_fixed_latency
@@ -201,10 +201,6 @@ def test_that_bad_latency_arguments_exit_2_with_one_line(capsys, args, what):
     assert err.count("\n") == 1 and what in err
 
 
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.mark.realtime

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import socket
 import time
 
 import pytest
@@ -20,6 +19,7 @@ from mavsdk.plugins.mission_raw import MissionItem, MissionRaw  # noqa: E402
 from mavsdk.plugins.offboard import Offboard, PositionNedYaw  # noqa: E402
 from mavsdk.plugins.param import Param  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode, Telemetry  # noqa: E402
+from netutil import free_udp_port  # noqa: E402
 
 from gcs.cmd_sitl import build_vehicle  # noqa: E402
 from links.clock import RealTimeClock  # noqa: E402
@@ -29,10 +29,6 @@ from sitl_plant.vehicle_runner import VehicleThread  # noqa: E402
 pytestmark = pytest.mark.realtime
 
 
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _wait_for(predicate, timeout_s: float, period_s: float = 0.05) -> bool:
@@ -45,7 +41,7 @@ def _wait_for(predicate, timeout_s: float, period_s: float = 0.05) -> bool:
 
 
 def test_that_mavsdk_connects_reads_telemetry_params_uploads_a_mission_and_flies_offboard():
-    port = _free_udp_port()
+    port = free_udp_port()
     vehicle = build_vehicle("full")
     transport = open_transport(f"udpout:127.0.0.1:{port}")
     sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))

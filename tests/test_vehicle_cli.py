@@ -9,15 +9,10 @@ import sys
 import time
 
 import pytest
+from netutil import free_udp_port
 from pymavlink.dialects.v20 import common as ref
 
 from gcs.cli import main
-
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.mark.parametrize("args", [
@@ -37,7 +32,7 @@ def test_that_bad_arguments_exit_2_with_one_line(args, capsys):
 
 
 def test_that_a_flat_out_run_stops_at_its_duration(capsys):
-    port = _free_udp_port()
+    port = free_udp_port()
     assert main(["sitl", "--no-realtime", "--duration", "1.0", "--model", "thesis",
                  "--mavlink", f"udpin:127.0.0.1:{port}"]) == 0
     assert "stopped at t = 1.00 s" in capsys.readouterr().err
@@ -50,7 +45,7 @@ class _Sink:
 
 @pytest.mark.realtime
 def test_that_the_process_answers_whoever_replies_and_exits_on_sigterm():
-    port = _free_udp_port()
+    port = free_udp_port()
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", port))
     sock.settimeout(0.5)
