@@ -24,10 +24,13 @@ from fnn.adaptation import AdaptationConfig, FuzzyAdaptation
 from fnn.hierarchy import (
     GROUPS,
     LOOPS,
+    ONBOARD_GROUP,
+    ONBOARD_LOOPS,
     REPO_ROOT,
     AnfisGroup,
     FnnHierarchy,
     HierarchyConfig,
+    HierarchyConfigError,
     NetworkBank,
     load_config,
 )
@@ -55,7 +58,8 @@ def default_weights_available() -> bool:
 
 
 def load_weights(path: str | Path) -> tuple[dict[str, AnfisGroup], np.ndarray | None]:
-    """The three network groups and the adapted integral weights (None if not saved)."""
+    """The three network groups (and the on-board attitude group ``onboard_rotation`` when
+    the file has it) and the adapted integral weights (None if not saved)."""
     p = Path(path)
     if not p.is_file():
         raise WeightsFileError(f"--controller-file: weights file not found: {p}")
@@ -65,15 +69,18 @@ def load_weights(path: str | Path) -> tuple[dict[str, AnfisGroup], np.ndarray | 
             if fmt != WEIGHTS_FORMAT:
                 raise WeightsFileError(f"{p}: format {fmt!r}, expected {WEIGHTS_FORMAT!r}")
             groups = {g: AnfisGroup.from_arrays(data, g) for g in GROUPS}
+            if f"{ONBOARD_GROUP}__centres" in data.files:
+                groups[ONBOARD_GROUP] = AnfisGroup.from_arrays(data, ONBOARD_GROUP)
             adapted = np.array(data[ADAPTED_KEY], float) if ADAPTED_KEY in data.files else None
     except WeightsFileError:
         raise
     except (OSError, ValueError, KeyError, EOFError) as exc:
         raise WeightsFileError(f"{p}: not a controller weights file "
                                f"({type(exc).__name__}: {exc})".splitlines()[0]) from None
-    for g, sl in GROUPS.items():
-        grp = groups[g]
-        k = len(LOOPS[sl])
+    sizes = {g: len(LOOPS[sl]) for g, sl in GROUPS.items()}
+    sizes[ONBOARD_GROUP] = len(ONBOARD_LOOPS)
+    for g, grp in groups.items():
+        k = sizes[g]
         n_rules = grp.rule_index.shape[0]
         ok = (grp.centres.shape[0] == k and grp.centres.shape[1] == 3
               and grp.sigmas.shape == grp.centres.shape and grp.consequents.shape == (k, n_rules, 4)
@@ -138,19 +145,31 @@ def make_fnn_controller(model, params: VehicleParams, mode: str = "offboard-moto
 
 class FnnOnboard:
     """The fuzzy-neural attitude controller on board the SITL vehicle (``OnboardController``,
-    called at >= 250 Hz): an ``AttitudeTarget`` goes through the roll / pitch / yaw networks and
-    the mixer (throttle from the target's collective); a ``PositionTarget`` runs the whole
-    hierarchy; a ``MotorTarget`` passes through (clipped).  Rotor speeds are measured on board,
-    so the lead uses them."""
+    called at >= 250 Hz): an ``AttitudeTarget`` goes through the on-board roll / pitch / yaw
+    networks (group ``onboard_rotation``, trained on the config's ``onboard:`` teacher: a loop
+    for the vehicle's rate, three times as fast as the ground's, which is sized for 50 Hz across
+    the link) and the mixer (throttle from the target's collective); a ``PositionTarget`` runs
+    the whole hierarchy with those attitude networks; a ``MotorTarget`` passes through
+    (clipped).  Rotor speeds are measured on board, so the lead uses them.  A weights file
+    without the on-board group (written before it existed) is refused: retrain."""
 
     name = "fnn-onboard"
 
     def __init__(self, model, params: VehicleParams, weights_file: str | Path | None = None,
                  config: HierarchyConfig | None = None) -> None:
         cfg = config if config is not None else load_config()
-        groups, _ = load_weights(weights_file if weights_file is not None else DEFAULT_WEIGHTS)
+        path = weights_file if weights_file is not None else DEFAULT_WEIGHTS
+        groups, _ = load_weights(path)
+        if ONBOARD_GROUP not in groups:
+            raise WeightsFileError(f"{path}: no on-board attitude networks ({ONBOARD_GROUP}); "
+                                   "retrain with `gcs train`")
+        try:
+            cfg = cfg.onboard_config()
+        except HierarchyConfigError as exc:
+            raise WeightsFileError(str(exc)) from None
+        onboard = dict(groups, rotation=groups[ONBOARD_GROUP])
         self.params = params
-        self.hierarchy = FnnHierarchy(NetworkBank(groups), cfg, params, "offboard-motors",
+        self.hierarchy = FnnHierarchy(NetworkBank(onboard), cfg, params, "offboard-motors",
                                       yaw_sign=float(model.yaw_sign),
                                       motor_lag=model.name == "full", name=self.name)
 

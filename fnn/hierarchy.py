@@ -27,7 +27,7 @@ Everything here is numpy: no torch import (the run-time path).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +49,10 @@ ATTITUDE_LOOPS = ("throttle", "roll", "pitch", "yaw")
 LOOPS = POSITION_LOOPS + ATTITUDE_LOOPS
 #: the networks are evaluated in three batched groups (slices of LOOPS)
 GROUPS = {"position": slice(0, 3), "throttle": slice(3, 4), "rotation": slice(4, 7)}
+#: the attitude networks of the on-board loop (``fnn.flight.FnnOnboard``, 250 Hz, no link in
+#: its loop): roll, pitch and yaw again, trained on the ``onboard`` teacher of the config
+ONBOARD_LOOPS = ("roll", "pitch", "yaw")
+ONBOARD_GROUP = "onboard_rotation"
 
 
 class HierarchyConfigError(ValueError):
@@ -92,6 +96,21 @@ class HierarchyConfig:
     max_thrust_fraction_of_max: float = 0.9
     training: dict = field(default_factory=dict)
     adaptation: dict = field(default_factory=dict)
+    #: the on-board attitude loop (``onboard:`` in the file): its rate and its roll / pitch /
+    #: yaw sub-controllers (teacher gains, scales), designed for the vehicle's own rate with no
+    #: link delay inside it; empty when the file has none
+    onboard_rate_hz: float = 250.0
+    onboard_loops: dict[str, LoopSpec] = field(default_factory=dict)
+
+    def onboard_config(self) -> HierarchyConfig:
+        """This config with the on-board roll / pitch / yaw loops and rate in place of the
+        ground's (what ``FnnOnboard`` runs)."""
+        if not self.onboard_loops:
+            raise HierarchyConfigError("the FNN config has no onboard: section (on-board "
+                                       "attitude loops)")
+        loops = dict(self.loops)
+        loops.update(self.onboard_loops)
+        return replace(self, loops=loops, rate_hz=self.onboard_rate_hz)
 
 
 def _positive(v, name: str, allow_zero: bool = True) -> float:
@@ -104,6 +123,46 @@ def _positive(v, name: str, allow_zero: bool = True) -> float:
     return x
 
 
+def _loop_spec(d, where: str) -> LoopSpec:
+    if not isinstance(d, dict):
+        raise HierarchyConfigError(f"{where} must be a mapping")
+    fields = list(LoopSpec.__dataclass_fields__)
+    unknown = [k for k in d if k not in fields]
+    if unknown:
+        raise HierarchyConfigError(f"{where}.{unknown[0]}: unknown field")
+    kw = {}
+    for f in fields:
+        if f not in d:
+            raise HierarchyConfigError(f"{where}.{f} is missing")
+        strict = f in ("out_max", "e_scale", "e_dot_scale", "i_scale")
+        kw[f] = _positive(d[f], f"{where}.{f}", allow_zero=not strict)
+    return LoopSpec(**kw)
+
+
+def _onboard_section(d, source: str) -> tuple[float, dict[str, LoopSpec]]:
+    if d is None:
+        return 250.0, {}
+    if not isinstance(d, dict):
+        raise HierarchyConfigError(f"{source}: onboard must be a mapping")
+    unknown = [k for k in d if k not in ("rate_hz", "loops")]
+    if unknown:
+        raise HierarchyConfigError(f"{source}: onboard.{unknown[0]}: unknown field")
+    rate = _positive(d.get("rate_hz", 250.0), f"{source}: onboard.rate_hz", allow_zero=False)
+    loops_data = d.get("loops")
+    if not isinstance(loops_data, dict):
+        raise HierarchyConfigError(f"{source}: onboard.loops must be a mapping of "
+                                   f"{', '.join(ONBOARD_LOOPS)}")
+    extra = [k for k in loops_data if k not in ONBOARD_LOOPS]
+    if extra:
+        raise HierarchyConfigError(f"{source}: onboard.loops.{extra[0]}: not an on-board "
+                                   f"loop (choose {', '.join(ONBOARD_LOOPS)})")
+    missing = [n for n in ONBOARD_LOOPS if n not in loops_data]
+    if missing:
+        raise HierarchyConfigError(f"{source}: onboard.loops.{missing[0]} is missing")
+    return rate, {n: _loop_spec(loops_data[n], f"{source}: onboard.loops.{n}")
+                  for n in ONBOARD_LOOPS}
+
+
 def config_from_dict(data: dict, source: str = "<dict>") -> HierarchyConfig:
     if not isinstance(data, dict):
         raise HierarchyConfigError(f"{source}: must be a mapping")
@@ -113,22 +172,7 @@ def config_from_dict(data: dict, source: str = "<dict>") -> HierarchyConfig:
     missing = [n for n in LOOPS if n not in loops_data]
     if missing:
         raise HierarchyConfigError(f"{source}: loops.{missing[0]} is missing")
-    fields = [f for f in LoopSpec.__dataclass_fields__]
-    loops = {}
-    for name in LOOPS:
-        d = loops_data[name]
-        if not isinstance(d, dict):
-            raise HierarchyConfigError(f"{source}: loops.{name} must be a mapping")
-        unknown = [k for k in d if k not in fields]
-        if unknown:
-            raise HierarchyConfigError(f"{source}: unknown field loops.{name}.{unknown[0]}")
-        kw = {}
-        for f in fields:
-            if f not in d:
-                raise HierarchyConfigError(f"{source}: loops.{name}.{f} is missing")
-            strict = f in ("out_max", "e_scale", "e_dot_scale", "i_scale")
-            kw[f] = _positive(d[f], f"{source}: loops.{name}.{f}", allow_zero=not strict)
-        loops[name] = LoopSpec(**kw)
+    loops = {name: _loop_spec(loops_data[name], f"{source}: loops.{name}") for name in LOOPS}
     top = {}
     for f in ("rate_hz", "max_tilt_deg", "max_speed_mps", "max_position_error_m",
               "motor_tau_c_s", "drag_feedforward", "rate_derivative_filter_s",
@@ -139,14 +183,16 @@ def config_from_dict(data: dict, source: str = "<dict>") -> HierarchyConfig:
             top[f] = _positive(data[f], f"{source}: {f}", allow_zero=f in (
                 "drag_feedforward", "rate_derivative_filter_s", "integral_accel_gate_mps2",
                 "integral_gate_decay_s", "min_thrust_fraction_of_weight"))
-    known = set(top) | {"loops", "training", "adaptation"}
+    known = set(top) | {"loops", "training", "adaptation", "onboard"}
     unknown = [k for k in data if k not in known and k not in HierarchyConfig.__dataclass_fields__]
     if unknown:
         raise HierarchyConfigError(f"{source}: unknown field {unknown[0]}")
     if top.get("max_tilt_deg", 28.0) >= 89:
         raise HierarchyConfigError(f"{source}: max_tilt_deg must be < 89")
+    onboard_rate, onboard_loops = _onboard_section(data.get("onboard"), source)
     return HierarchyConfig(loops=loops, training=dict(data.get("training") or {}),
-                           adaptation=dict(data.get("adaptation") or {}), **top)
+                           adaptation=dict(data.get("adaptation") or {}),
+                           onboard_rate_hz=onboard_rate, onboard_loops=onboard_loops, **top)
 
 
 def load_config(path: str | Path | None = None) -> HierarchyConfig:

@@ -38,8 +38,11 @@ from fnn.hierarchy import (
     ATTITUDE_LOOPS,
     GROUPS,
     LOOPS,
+    ONBOARD_GROUP,
+    ONBOARD_LOOPS,
     AnfisGroup,
     HierarchyConfig,
+    LoopSpec,
     load_config,
     teacher_output,
 )
@@ -149,11 +152,36 @@ def plant_samples(n: int, outdoor: bool, cfg: HierarchyConfig, params: VehiclePa
     }
     for k, name in enumerate(("roll", "pitch", "yaw")):
         out[name] = np.column_stack([e_att[:, k], -rates[:, k], integral(name)])
+    if cfg.onboard_loops:
+        # the on-board attitude loop (drawn last: the ground sets above do not change): the
+        # same attitude errors, body rates twice as wide (a loop three times as fast swings
+        # faster), the on-board loops' integral ranges
+        rates_ob = np.column_stack([rng.uniform(-6, 6, n), rng.uniform(-6, 6, n),
+                                    rng.uniform(-3, 3, n)])
+        for k, name in enumerate(ONBOARD_LOOPS):
+            i_ob = rng.uniform(-1.0, 1.0, n) * cfg.onboard_loops[name].i_max
+            out[ONBOARD_PREFIX + name] = np.column_stack([e_att[:, k], -rates_ob[:, k], i_ob])
     return out
 
 
+ONBOARD_PREFIX = "onboard_"
+
+
+def trained_loops(cfg: HierarchyConfig) -> tuple[str, ...]:
+    """The networks ``train_controller`` trains: the seven of ``LOOPS``, then the on-board
+    roll / pitch / yaw (``onboard_roll`` ...) when the config has an ``onboard:`` section."""
+    extra = tuple(ONBOARD_PREFIX + n for n in ONBOARD_LOOPS) if cfg.onboard_loops else ()
+    return LOOPS + extra
+
+
+def _spec(cfg: HierarchyConfig, name: str) -> LoopSpec:
+    if name.startswith(ONBOARD_PREFIX):
+        return cfg.onboard_loops[name[len(ONBOARD_PREFIX):]]
+    return cfg.loops[name]
+
+
 def _targets(cfg: HierarchyConfig, name: str, x: np.ndarray) -> np.ndarray:
-    s = cfg.loops[name]
+    s = _spec(cfg, name)
     return teacher_output(np.array([s.kp, s.kd, s.ki]), np.array(s.out_max), x)
 
 
@@ -166,7 +194,7 @@ class TrainedController:
 
 
 def _input_scale(cfg: HierarchyConfig, name: str) -> np.ndarray:
-    s = cfg.loops[name]
+    s = _spec(cfg, name)
     return np.array([s.e_scale, s.e_dot_scale, s.i_scale])
 
 
@@ -189,12 +217,13 @@ def train_controller(cfg: HierarchyConfig | None = None, opts: TrainOptions | No
     t_data = time.perf_counter() - t0
     split_rng = np.random.default_rng(seeds[2])
     results, per_loop = {}, {}
-    for k, name in enumerate(LOOPS):
+    names = trained_loops(cfg)
+    for k, name in enumerate(names):
         x = np.concatenate([indoor[name], outdoor[name]])
         y = _targets(cfg, name, x)
         scale = _input_scale(cfg, name)
         z = x / scale
-        lim = cfg.loops[name].out_max
+        lim = _spec(cfg, name).out_max
         # input ranges spanning the bulk of the data (the terms' initial spread)
         ranges = tuple((float(np.percentile(z[:, i], 2)), float(np.percentile(z[:, i], 98)))
                        for i in range(3))
@@ -213,10 +242,12 @@ def train_controller(cfg: HierarchyConfig | None = None, opts: TrainOptions | No
             "seconds": round(time.perf_counter() - t1, 3),
         }
         if progress is not None:
-            progress(name, k + 1, len(LOOPS))
+            progress(name, k + 1, len(names))
+    members = {g: LOOPS[sl] for g, sl in GROUPS.items()}
+    if cfg.onboard_loops:
+        members[ONBOARD_GROUP] = tuple(ONBOARD_PREFIX + n for n in ONBOARD_LOOPS)
     groups = {}
-    for gname, sl in GROUPS.items():
-        names = LOOPS[sl]
+    for gname, names in members.items():
         ps = [results[n].net.numpy_params() for n in names]
         groups[gname] = AnfisGroup(
             centres=np.stack([p["centres"] for p in ps]),
@@ -235,6 +266,7 @@ def train_controller(cfg: HierarchyConfig | None = None, opts: TrainOptions | No
         "total_seconds": round(time.perf_counter() - t0, 3),
         "loops": per_loop,
         "attitude_loops": list(ATTITUDE_LOOPS),
+        "onboard_loops": [n for n in names if n.startswith(ONBOARD_PREFIX)],
     }
     return TrainedController(groups=groups, report=report, results=results)
 

@@ -25,8 +25,14 @@ CHAPTER_8 = ("thesis-no-wind", "thesis-constant-headwind", "thesis-constant-tail
 APPENDIX_E = ("thesis-15mps-no-wind", "thesis-15mps-headwind", "thesis-15mps-tailwind",
               "thesis-15mps-crosswind")
 CONTROLLERS = ("fnn", "fnn-static", "pid")
-FIELDS = ("cross_track_rms_m", "cross_track_max_m", "altitude_max_dev_m", "speed_rms_error_mps",
-          "arrival_error_m", "arrival_time_s")
+FIELDS = ("cross_track_rms_m", "cross_track_max_m", "along_track_rms_m", "altitude_max_dev_m",
+          "speed_rms_error_mps", "arrival_error_m", "arrival_time_s")
+#: the gusty missions and the error on the axis their gusts act along (``axis_ned`` of the
+#: mission's gust against its leg, north): along-track for head- and tailwind gusts, cross-track
+#: for the crosswind's
+GUSTY = (("thesis-gusty-headwind", "along_track_rms_m"),
+         ("thesis-gusty-tailwind", "along_track_rms_m"),
+         ("thesis-gusty-crosswind", "cross_track_rms_m"))
 #: (name, FlyOptions overrides)
 EXTRA_CASES = (
     ("mass x1.2, thesis-constant-crosswind", "thesis-constant-crosswind", {"mass_scale": 1.2}),
@@ -128,11 +134,12 @@ def verdicts(results: dict) -> list[tuple[str, bool, str]]:
                 worse.append(f"{k} {fv:.4f} vs {pv:.4f}")
         out.append((f"{m}: fnn not more than 10 % worse than pid (1 mm floor)", not worse,
                     "none worse" if not worse else "; ".join(worse)))
-    for m in ("thesis-gusty-headwind", "thesis-gusty-tailwind", "thesis-gusty-crosswind"):
+    for m, key in GUSTY:
         if m in ms:
-            a, s = ms[m]["fnn"]["cross_track_rms_m"], ms[m]["fnn-static"]["cross_track_rms_m"]
-            out.append((f"{m}: fnn (adapting) beats fnn-static on cross_track_rms_m", a < s,
-                        f"fnn {a:.5f} vs fnn-static {s:.5f}"))
+            a, s = ms[m]["fnn"].get(key), ms[m]["fnn-static"].get(key)
+            ok = a is not None and s is not None and a < s
+            out.append((f"{m}: fnn (adapting) beats fnn-static on {key} (the gusts' axis)", ok,
+                        f"fnn {_f(a, 5)} vs fnn-static {_f(s, 5)}"))
     for name, e in results["extra"].items():
         r = e["fnn"]
         ok = bool(r["completed"]) and not r["crashed"]

@@ -592,6 +592,8 @@ def _flight_log(rows: list[dict], station: GroundStation, params: VehicleParams)
         wind_ned_mps=stack("wind_ned_mps", 3) if rows and "wind_ned_mps" in rows[0] else None,
         motor_speed_rad_s=(stack("motor_speed_rad_s", 4)
                            if rows and "motor_speed_rad_s" in rows[0] else None),
+        reference_position_ned_m=(stack("setpoint_position_ned_m", 3) if rows and all(
+            r.get("setpoint_position_ned_m") is not None for r in rows) else None),
     )
 
 

@@ -16,6 +16,8 @@ field                      shape   meaning
 ``ground_impact_speed_mps`` scalar max downward speed at ground contact (truth, any rate)
 ``wind_ned_mps``           (N,3)   air velocity at the vehicle, optional (plots)
 ``motor_speed_rad_s``      (N,4)   rotor speeds 1 front, 2 left, 3 rear, 4 right, optional
+``reference_position_ned_m`` (N,3) the station's reference point (its timed trajectory along
+                                   the legs), optional (``along_track_rms_m``)
 ``columns``                dict    every recorded column by name, and each vector group of
                                    ``gcs.records.VECTOR_GROUPS`` as an (N, k) array
 =========================  ======  ============================================================
@@ -39,6 +41,10 @@ Definitions (``docs/MISSIONS.md`` repeats them):
 * ``speed_rms_error_mps``: 3-D ground speed minus the leg's ``speed_mps``, over each leg's
   cruise: samples in phase LEG of that leg from 2 s after it starts until 5 m (along track)
   before its end.  ``cruise_speed_mean_mps`` is the mean speed over the same samples.
+* ``along_track_rms_m``: the along-track component (the leg's direction) of the true position
+  minus the station's reference point, over the same cruise samples: how far ahead of or
+  behind its timed trajectory the vehicle flies, the error a head- or tailwind gust makes
+  (None without a reference).
 """
 
 from __future__ import annotations
@@ -99,11 +105,12 @@ class FlightLog:
     wind_ned_mps: np.ndarray | None = None
     motor_speed_rad_s: np.ndarray | None = None
     columns: Mapping[str, np.ndarray] = field(default_factory=dict)
+    reference_position_ned_m: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = len(self.t_s)
         for name in ("truth_position_ned_m", "truth_velocity_ned_mps", "truth_euler_rad",
-                     "wind_ned_mps"):
+                     "wind_ned_mps", "reference_position_ned_m"):
             a = getattr(self, name)
             if a is not None and np.shape(a) != (n, 3):
                 raise ValueError(f"FlightLog.{name}: shape {np.shape(a)}, expected ({n}, 3)")
@@ -133,6 +140,7 @@ class FlightMetrics:
     altitude_max_dev_m: float | None
     speed_rms_error_mps: float | None
     cruise_speed_mean_mps: float | None
+    along_track_rms_m: float | None
     max_tilt_deg: float
     ground_impact_speed_mps: float
     flight_time_s: float
@@ -170,6 +178,13 @@ def _leg_frame(leg: Leg, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
     L = math.sqrt(L2)
     to_go = (1.0 - (rel @ d_h / L2 if L2 > 0 else np.ones(len(pos)))) * L
     return cross, planned_down, to_go
+
+
+def _leg_direction(leg: Leg) -> np.ndarray:
+    """Unit vector from the leg's start to its end (3-D; a vertical leg points up or down)."""
+    d = np.asarray(leg.end_ned_m, float) - np.asarray(leg.start_ned_m, float)
+    n = float(np.linalg.norm(d))
+    return d / n if n > 0 else np.zeros(3)
 
 
 def _rms(x: np.ndarray) -> float | None:
@@ -284,6 +299,8 @@ def compute_metrics(log: FlightLog, mission: Mission) -> FlightMetrics:
     speed = np.linalg.norm(vel, axis=1) if len(t) else np.zeros(0)
     cruise_err: list[np.ndarray] = []
     cruise_speed: list[np.ndarray] = []
+    along_err: list[np.ndarray] = []
+    ref = log.reference_position_ned_m
     for k, leg in enumerate(legs):
         on_leg = (leg_idx == k) & (phase == Phase.LEG)
         if not on_leg.any():
@@ -292,6 +309,9 @@ def compute_metrics(log: FlightLog, mission: Mission) -> FlightMetrics:
         sel = on_leg & (t >= t_start + CRUISE_SKIP_START_S - eps_s) & (to_go >= CRUISE_SKIP_END_M)
         cruise_err.append(speed[sel] - leg.speed_mps)
         cruise_speed.append(speed[sel])
+        if ref is not None:
+            direction = _leg_direction(leg)
+            along_err.append((pos[sel] - np.asarray(ref, float)[sel]) @ direction)
     err = np.concatenate(cruise_err) if cruise_err else np.zeros(0)
     spd = np.concatenate(cruise_speed) if cruise_speed else np.zeros(0)
 
@@ -306,6 +326,7 @@ def compute_metrics(log: FlightLog, mission: Mission) -> FlightMetrics:
         altitude_max_dev_m=_max_abs(alt_dev[span]),
         speed_rms_error_mps=_rms(err),
         cruise_speed_mean_mps=float(spd.mean()) if len(spd) else None,
+        along_track_rms_m=(_rms(np.concatenate(along_err)) if along_err else None),
         max_tilt_deg=max_tilt_deg,
         ground_impact_speed_mps=impact,
         flight_time_s=flight_time_s,

@@ -424,7 +424,14 @@ def log_from_columns(cols: Mapping[str, Any], ground_down_m: float = 0.0,
         wind_ned_mps=_group(cols, "wind_ned_mps", n),
         motor_speed_rad_s=_group(cols, "motor_speed_rad_s", n),
         columns=extra,
+        reference_position_ned_m=_reference(cols, n),
     )
+
+
+def _reference(cols, n: int) -> np.ndarray | None:
+    """The set-point columns as (N, 3), or None when absent or incomplete (a row without)."""
+    a = _group(cols, "setpoint_position_ned_m", n)
+    return a if a is not None and np.isfinite(a).all() else None
 
 
 def read_timeseries(path: str | Path, ground_down_m: float = 0.0) -> FlightLog:

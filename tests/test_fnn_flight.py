@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fnnutil import torch_net
 
 from fnn.adaptation import AdaptationConfig, FuzzyAdaptation
 from fnn.flight import (
@@ -24,24 +25,6 @@ from gcs.cli import main
 from gcs.fly import FlyOptions, fly
 
 SHORT = str(Path(__file__).parent / "data" / "short-hop.yaml")
-
-
-def _torch_net(group, k):
-    """The torch ``fnn.anfis.Anfis`` holding network ``k`` of a numpy group."""
-    import torch
-
-    from fnn.anfis import Anfis, AnfisSpec
-
-    n_mfs = group.centres.shape[2]
-    spec = AnfisSpec(input_ranges=((-1.0, 1.0),) * 3, n_mfs=n_mfs,
-                     output_range=tuple(group.output_range[k]),
-                     rules=tuple(map(tuple, group.rule_index)))
-    net = Anfis(spec)
-    with torch.no_grad():
-        net.centres.copy_(torch.tensor(group.centres[k]))
-        net.sigmas.copy_(torch.tensor(group.sigmas[k]))
-        net.consequents.copy_(torch.tensor(group.consequents[k]))
-    return net
 
 
 def test_that_the_shipped_weights_load_and_numpy_agrees_with_torch_within_1e6():
@@ -59,7 +42,7 @@ def test_that_the_shipped_weights_load_and_numpy_agrees_with_torch_within_1e6():
         x = z * g.input_scale[None]
         ours = np.array([g(row) for row in x])  # (400, k)
         for j in range(k):
-            ref = _torch_net(g, j)(torch.tensor(z[:, j, :])).detach().numpy()
+            ref = torch_net(g, j)(torch.tensor(z[:, j, :])).detach().numpy()
             np.testing.assert_allclose(ours[:, j], ref, atol=1e-6, rtol=0)
 
 
@@ -328,3 +311,12 @@ def test_that_the_compiled_step_equals_the_python_reference_over_evolving_sequen
     assert n_steps >= 2000
     if mode == "offboard-motors":
         assert _ST_DESATURATE in statuses  # the mixer's desaturation branch was exercised
+
+
+def test_that_adapting_beats_static_along_track_in_the_gusty_headwind():
+    """Issue target (fnn beats fnn-static on the gusty missions), on the gusts' axis: the
+    headwind's gusts act along the leg, so along-track error against the timed reference."""
+    got = {c: fly(FlyOptions(mission="thesis-gusty-headwind", controller=c,
+                             write_records=False)).metrics for c in ("fnn", "fnn-static")}
+    assert all(m["completed"] and not m["crashed"] for m in got.values())
+    assert got["fnn"]["along_track_rms_m"] < 0.95 * got["fnn-static"]["along_track_rms_m"]

@@ -243,3 +243,39 @@ def test_a_multi_leg_flight_is_measured_leg_by_leg():
     assert m.arrival_time_s == pytest.approx((total - before) / 2.0, abs=DT)
     assert m.cross_track_rms_m == pytest.approx(0.1, abs=1e-9)
     assert m.cross_track_max_m == pytest.approx(0.1, abs=1e-9)
+
+
+def _with_reference(log: FlightLog, lag_m: float = 0.0) -> FlightLog:
+    """The log with a reference point ``lag_m`` ahead of the vehicle along the leg (north)."""
+    import dataclasses
+
+    ref = np.array(log.truth_position_ned_m, float)
+    ref[:, 0] += lag_m
+    return dataclasses.replace(log, reference_position_ned_m=ref)
+
+
+def test_along_track_error_is_the_lag_behind_the_reference_over_the_cruise():
+    m = compute_metrics(_with_reference(make_log(), lag_m=0.3), MISSION)
+    assert m.along_track_rms_m == pytest.approx(0.3, rel=1e-12)
+    # a sideways offset is cross-track, not along-track
+    m = compute_metrics(_with_reference(make_log(east=lambda t: np.full_like(t, 0.2))),
+                        MISSION)
+    assert m.along_track_rms_m == pytest.approx(0.0, abs=1e-12)
+    assert m.cross_track_rms_m == pytest.approx(0.2, rel=1e-9)
+
+
+def test_along_track_error_counts_only_the_cruise_samples():
+    """A surge of 0.5 m ahead during the first 2 s of the leg (the ramp) is outside the cruise
+    window: only the 0.1 m held over the cruise (t in [2 s, leg end - 5 m]) counts."""
+    log = make_log()
+    tl = log.t_s - T0
+    ref = np.array(log.truth_position_ned_m, float)
+    ref[:, 0] += np.where(tl < 2.0, -0.5, 0.1)
+    import dataclasses
+
+    m = compute_metrics(dataclasses.replace(log, reference_position_ned_m=ref), MISSION)
+    assert m.along_track_rms_m == pytest.approx(0.1, rel=1e-12)
+
+
+def test_without_a_reference_there_is_no_along_track_error():
+    assert compute_metrics(make_log(), MISSION).along_track_rms_m is None
