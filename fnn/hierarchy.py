@@ -101,6 +101,9 @@ class HierarchyConfig:
     #: link delay inside it; empty when the file has none
     onboard_rate_hz: float = 250.0
     onboard_loops: dict[str, LoopSpec] = field(default_factory=dict)
+    #: the motor-lag lead's closed-loop time constant on board (rotor speeds measured there);
+    #: None: the ground's ``motor_tau_c_s``
+    onboard_motor_tau_c_s: float | None = None
 
     def onboard_config(self) -> HierarchyConfig:
         """This config with the on-board roll / pitch / yaw loops and rate in place of the
@@ -110,7 +113,9 @@ class HierarchyConfig:
                                        "attitude loops)")
         loops = dict(self.loops)
         loops.update(self.onboard_loops)
-        return replace(self, loops=loops, rate_hz=self.onboard_rate_hz)
+        tau = self.onboard_motor_tau_c_s
+        return replace(self, loops=loops, rate_hz=self.onboard_rate_hz,
+                       motor_tau_c_s=self.motor_tau_c_s if tau is None else tau)
 
 
 def _positive(v, name: str, allow_zero: bool = True) -> float:
@@ -139,15 +144,17 @@ def _loop_spec(d, where: str) -> LoopSpec:
     return LoopSpec(**kw)
 
 
-def _onboard_section(d, source: str) -> tuple[float, dict[str, LoopSpec]]:
+def _onboard_section(d, source: str) -> tuple[float, dict[str, LoopSpec], float | None]:
     if d is None:
-        return 250.0, {}
+        return 250.0, {}, None
     if not isinstance(d, dict):
         raise HierarchyConfigError(f"{source}: onboard must be a mapping")
-    unknown = [k for k in d if k not in ("rate_hz", "loops")]
+    unknown = [k for k in d if k not in ("rate_hz", "loops", "motor_tau_c_s")]
     if unknown:
         raise HierarchyConfigError(f"{source}: onboard.{unknown[0]}: unknown field")
     rate = _positive(d.get("rate_hz", 250.0), f"{source}: onboard.rate_hz", allow_zero=False)
+    tau = (None if d.get("motor_tau_c_s") is None else
+           _positive(d["motor_tau_c_s"], f"{source}: onboard.motor_tau_c_s", allow_zero=False))
     loops_data = d.get("loops")
     if not isinstance(loops_data, dict):
         raise HierarchyConfigError(f"{source}: onboard.loops must be a mapping of "
@@ -160,7 +167,7 @@ def _onboard_section(d, source: str) -> tuple[float, dict[str, LoopSpec]]:
     if missing:
         raise HierarchyConfigError(f"{source}: onboard.loops.{missing[0]} is missing")
     return rate, {n: _loop_spec(loops_data[n], f"{source}: onboard.loops.{n}")
-                  for n in ONBOARD_LOOPS}
+                  for n in ONBOARD_LOOPS}, tau
 
 
 def config_from_dict(data: dict, source: str = "<dict>") -> HierarchyConfig:
@@ -189,10 +196,11 @@ def config_from_dict(data: dict, source: str = "<dict>") -> HierarchyConfig:
         raise HierarchyConfigError(f"{source}: unknown field {unknown[0]}")
     if top.get("max_tilt_deg", 28.0) >= 89:
         raise HierarchyConfigError(f"{source}: max_tilt_deg must be < 89")
-    onboard_rate, onboard_loops = _onboard_section(data.get("onboard"), source)
+    onboard_rate, onboard_loops, onboard_tau = _onboard_section(data.get("onboard"), source)
     return HierarchyConfig(loops=loops, training=dict(data.get("training") or {}),
                            adaptation=dict(data.get("adaptation") or {}),
-                           onboard_rate_hz=onboard_rate, onboard_loops=onboard_loops, **top)
+                           onboard_rate_hz=onboard_rate, onboard_loops=onboard_loops,
+                           onboard_motor_tau_c_s=onboard_tau, **top)
 
 
 def load_config(path: str | Path | None = None) -> HierarchyConfig:

@@ -8,7 +8,8 @@ margin ``DM = PM / w_c`` with no link delay in the model.  A pure delay leaves `
 DM; the controller's limit is the smallest DM over its link loops.  In ``offboard-motors``
 every loop (rate, attitude, velocity, position) crosses the link; in ``offboard-attitude`` only
 the ground's velocity and position loops do (the on-board attitude/rate loops run at 250 Hz on
-the vehicle).  Only the PID baseline has a linear model here; other controllers get none.
+the vehicle).  The fuzzy-neural hierarchy gets the same treatment on its own loop structure,
+linearised from its trained networks (``fnn.linear``; :func:`fnn_predicted_limit`).
 
 *Measured* (a sweep over ``latency_ms``, the round trip): for each combination of the other
 parameters (controller, mode, mission, jitter, prediction, …) the largest grid latency up to
@@ -19,12 +20,19 @@ true limit lies between it and the next grid point (``first_failing_latency_ms``
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from fnn.pid import LoopMargins, PidConfig, load_pid_config, loop_margins, loop_open_responses
+from fnn.pid import (
+    LoopMargins,
+    PidConfig,
+    _margins,
+    load_pid_config,
+    loop_margins,
+    loop_open_responses,
+)
 from sitl_plant.params import VehicleParams, load_vehicle
 
 #: parameters that are not part of a "combination" of the measured table
@@ -69,39 +77,31 @@ def link_loop_responses(mode: str, config: PidConfig, params: VehicleParams, del
     return {k: v for k, v in r.items() if not k.startswith("onboard_")}
 
 
-def _windings(mode, config, params, motor_lag, delay_s) -> dict[str, int]:
+def _windings(responses: dict) -> dict[str, int]:
     """How many times ``1 + L(jw)`` turns about the origin for w over the model's grid.
 
     As the delay grows continuously from a stable cascade, a closed loop goes unstable exactly
     when ``1 + L`` passes through zero, which changes this count: unlike the phase margin at
     one crossover it also sees a loop lost through a resonance (several crossovers)."""
     out = {}
-    for name, L in link_loop_responses(mode, config, params, delay_s, motor_lag).items():
+    for name, L in responses.items():
         ph = np.unwrap(np.angle(1.0 + L))
         out[name] = int(round((ph[-1] - ph[0]) / (2 * np.pi)))
     return out
 
 
-def predicted_limit(mode: str, config: PidConfig | None = None,
-                    params: VehicleParams | None = None, motor_lag: bool = True,
-                    tol_ms: float = 0.05, max_ms: float = 5000.0) -> PredictedLimit:
-    """The first link loop of ``mode`` to lose its phase margin as the round trip grows.
-
-    In ``offboard-motors`` the link delay sits inside the rate loop and so inside every outer
-    loop too: an outer loop's own ``PM / w_c`` (with no delay in its inner loops) is not its
-    limit.  The delay is therefore raised in the whole model (bisection on ``delay_s`` of
-    :func:`link_loop_margins`) until some loop's phase margin reaches zero.  For the innermost
-    link loop that point is exactly its zero-delay ``PM / w_c``.  A loop counts as lost when
-    ``1 + L`` crosses the origin (:func:`_windings`)."""
-    config = config if config is not None else load_pid_config()
-    params = params if params is not None else load_vehicle()
-    ref = _windings(mode, config, params, motor_lag, 0.0)
-    zero = link_loop_margins(mode, config, params, 0.0, motor_lag)
+def limit_from_responses(mode: str, responses: Callable[[float], dict], tol_ms: float = 0.05,
+                         max_ms: float = 5000.0) -> PredictedLimit:
+    """The first loop of ``responses(delay_s)`` (the link loops' L(jw) with ``delay_s`` of
+    round trip in the model) to go unstable as the delay grows: bisection on the delay for a
+    change of :func:`_windings`."""
+    ref = _windings(responses(0.0))
+    zero = {k: _margins(v) for k, v in responses(0.0).items()}
     if any(not (m.phase_margin_deg > 0) for m in zero.values()):
         raise ValueError(f"{mode}: the linear model has no phase margin even without delay")
 
     def changed(delay_s: float) -> str | None:
-        w = _windings(mode, config, params, motor_lag, delay_s)
+        w = _windings(responses(delay_s))
         return next((k for k in ref if w[k] != ref[k]), None)
 
     lo, hi = 0.0, max_ms / 1e3
@@ -120,6 +120,43 @@ def predicted_limit(mode: str, config: PidConfig | None = None,
     m = zero[first]
     return PredictedLimit(mode, first, m.crossover_rad_s, m.phase_margin_deg,
                           m.delay_margin_s * 1e3, 0.5 * (lo + hi) * 1e3)
+
+
+def predicted_limit(mode: str, config: PidConfig | None = None,
+                    params: VehicleParams | None = None, motor_lag: bool = True,
+                    tol_ms: float = 0.05, max_ms: float = 5000.0) -> PredictedLimit:
+    """The first link loop of ``mode``'s PID cascade to lose its phase margin as the round
+    trip grows.
+
+    In ``offboard-motors`` the link delay sits inside the rate loop and so inside every outer
+    loop too: an outer loop's own ``PM / w_c`` (with no delay in its inner loops) is not its
+    limit.  The delay is therefore raised in the whole model (bisection on ``delay_s``)
+    until some loop's phase margin reaches zero.  For the innermost link loop that point is
+    exactly its zero-delay ``PM / w_c``.  A loop counts as lost when ``1 + L`` crosses the
+    origin (:func:`_windings`)."""
+    config = config if config is not None else load_pid_config()
+    params = params if params is not None else load_vehicle()
+    return limit_from_responses(
+        mode, lambda d: link_loop_responses(mode, config, params, d, motor_lag), tol_ms, max_ms)
+
+
+def fnn_predicted_limit(mode: str, weights_file=None, params: VehicleParams | None = None,
+                        motor_lag: bool = True) -> PredictedLimit:
+    """The same for the fuzzy-neural hierarchy linearised at hover (``fnn.linear``: the trained
+    networks' own gains; adaptation and forward prediction not modelled)."""
+    from fnn.flight import DEFAULT_WEIGHTS, load_weights
+    from fnn.hierarchy import load_config
+    from fnn.linear import fnn_loop_open_responses, hierarchy_gains
+
+    params = params if params is not None else load_vehicle()
+    cfg = load_config()
+    gains = hierarchy_gains(load_weights(weights_file or DEFAULT_WEIGHTS)[0])
+
+    def responses(delay_s: float) -> dict:
+        r = fnn_loop_open_responses(mode, gains, cfg, params, delay_s, motor_lag)
+        return {k: v for k, v in r.items() if not k.startswith("onboard_")}
+
+    return limit_from_responses(mode, responses)
 
 
 def delay_margin_table(modes: Sequence[str] = ("offboard-motors", "offboard-attitude"),
@@ -197,7 +234,8 @@ def _key(v):
 
 def study_table(rows: Iterable[dict], config: PidConfig | None = None,
                 params: VehicleParams | None = None) -> list[dict]:
-    """Measured limits beside the linear model's prediction (PID only), one row per
+    """Measured limits beside the linear model's prediction (the PID cascade's, or the
+    fuzzy-neural hierarchy's linearised networks for fnn / fnn-static), one row per
     combination."""
     out = []
     cache: dict[tuple, PredictedLimit] = {}
@@ -206,12 +244,16 @@ def study_table(rows: Iterable[dict], config: PidConfig | None = None,
         row = {**c, "max_flying_latency_ms": m.max_flying_latency_ms,
                "first_failing_latency_ms": m.first_failing_latency_ms, "runs": m.runs,
                "predicted_delay_margin_ms": None, "limiting_loop": None}
-        if c.get("controller") == "pid" and c.get("mode") is not None:
+        ctrl = c.get("controller")
+        if ctrl in ("pid", "fnn", "fnn-static") and c.get("mode") is not None:
             plant = c.get("plant", "full")
-            k = (c["mode"], plant)
+            model = "pid" if ctrl == "pid" else "fnn"  # adaptation is not in the linear model
+            k = (model, c["mode"], plant)
             if k not in cache:
-                cache[k] = predicted_limit(c["mode"], config, params,
-                                           motor_lag=plant in (None, "full"))
+                lag = plant in (None, "full")
+                cache[k] = (predicted_limit(c["mode"], config, params, motor_lag=lag)
+                            if model == "pid" else
+                            fnn_predicted_limit(c["mode"], params=params, motor_lag=lag))
             p = cache[k]
             row["predicted_delay_margin_ms"] = p.max_round_trip_ms
             row["limiting_loop"] = p.limiting_loop

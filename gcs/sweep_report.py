@@ -200,8 +200,10 @@ def render_sweep_report(out_dir: str | Path, report_path: str | Path | None = No
         lines += ["## Latency limits: measured and predicted", "",
                   "Measured: the largest round-trip latency of the grid up to which every run "
                   "(every seed) completed without crashing. Predicted: the round trip at which "
-                  "the first of the mode's link loops loses stability in the linearised PID "
-                  "model (`gcs/delay_margin.py`).", "",
+                  "the first of the mode's link loops loses stability in the linearised model "
+                  "at hover (`gcs/delay_margin.py`): the PID cascade for pid, the hierarchy "
+                  "with its trained networks' gains for fnn / fnn-static (`fnn/linear.py`; "
+                  "adaptation and forward prediction are not in either model).", "",
                   study_table_markdown(study_table(rows)), ""]
     written: list[Path] = []
     plot_root = out / PLOT_DIR

@@ -4,12 +4,11 @@ PID's measured the same way, and the offboard-attitude latency target it exists 
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 import pytest
-from fnnutil import torch_net
+from fnnutil import pitch_response, torch_net
 
 from fnn.flight import DEFAULT_WEIGHTS, FnnOnboard, WeightsFileError, load_weights
 from fnn.hierarchy import (
@@ -22,54 +21,16 @@ from fnn.hierarchy import (
     load_config,
     teacher_output,
 )
-from fnn.mixer import thrust_norm_from_newtons
 from fnn.pid import OnboardPid
 from fnn.train import save_weights
 from gcs.cli import main
 from gcs.fly import FlyOptions, fly
-from sitl_plant.control_types import AttitudeTarget, StateEstimate
 from sitl_plant.params import load_vehicle
-from sitl_plant.plant import Plant, make_model
+from sitl_plant.plant import make_model
 
 SHORT = str(Path(__file__).parent / "data" / "short-hop.yaml")
 PARAMS = load_vehicle()
 MODEL = make_model("full")
-
-
-def _quat_roll_pitch(roll: float, pitch: float) -> np.ndarray:
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    return np.array([cr * cp, sr * cp, cr * sp, -sr * sp])
-
-
-def _pitch_response(ctl, w_rad_s: float, amp_rad: float = math.radians(3.0)) -> complex:
-    """Closed-loop pitch / pitch-demand at ``w_rad_s``: the controller at 250 Hz on the full
-    plant (1 kHz physics), a sinusoidal demand, the first third of the run discarded, the
-    fundamental by projection."""
-    x0 = MODEL.initial_state(PARAMS, position_ned_m=(0, 0, -10),
-                             motor_speed_rad_s=(PARAMS.hover_speed_rad_s,) * 4)
-    plant = Plant(MODEL, PARAMS, x0, dt_s=1e-3)
-    ctl.reset()
-    t_end = max(6.0, 5 * 2 * math.pi / w_rad_s)
-    ts, ref, out = [], [], []
-    for k in range(int(t_end * 250)):
-        t = k / 250
-        tr = plant.truth()
-        est = StateEstimate(t_s=t, position_ned_m=tr.position_ned_m,
-                            velocity_ned_mps=tr.velocity_ned_mps, quaternion=tr.quaternion,
-                            euler_rad=tr.euler_rad, rates_frd_rad_s=tr.rates_frd_rad_s,
-                            motor_speed_rad_s=tr.motor_speed_rad_s)
-        a = amp_rad * math.sin(w_rad_s * t)
-        thrust = thrust_norm_from_newtons(PARAMS.weight_n / math.cos(a), PARAMS)
-        plant.step(ctl.update(t, est, AttitudeTarget(quaternion=_quat_roll_pitch(0.0, a),
-                                                     thrust_norm=thrust)), None, 4)
-        ts.append(t)
-        ref.append(a)
-        out.append(tr.euler_rad[1])
-    ts, ref, out = map(np.asarray, (ts, ref, out))
-    keep = ts > t_end / 3
-    basis = np.exp(-1j * w_rad_s * ts[keep])
-    return complex((out[keep] @ basis) / (ref[keep] @ basis))
 
 
 def test_that_the_shipped_onboard_networks_equal_torch_and_reproduce_their_teacher():
@@ -98,7 +59,8 @@ def test_that_the_onboard_fnn_attitude_loop_lags_no_more_than_the_onboard_pid():
     on board lagged 45 deg at 3 rad/s against the PID's 20)."""
     fnn, pid = FnnOnboard(MODEL, PARAMS), OnboardPid.for_model(MODEL, PARAMS)
     for w in (3.0, 6.0):
-        t_fnn, t_pid = _pitch_response(fnn, w), _pitch_response(pid, w)
+        t_fnn = pitch_response(fnn, w, MODEL, PARAMS)
+        t_pid = pitch_response(pid, w, MODEL, PARAMS)
         assert abs(abs(t_fnn) - 1.0) < 0.1, (w, abs(t_fnn))
         assert np.angle(t_fnn) >= np.angle(t_pid), (w, np.degrees(np.angle(t_fnn)),
                                                     np.degrees(np.angle(t_pid)))

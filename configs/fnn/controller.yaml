@@ -31,14 +31,17 @@ loops:
 # onboard_rotation of the weights file), trained on this teacher by `gcs train`.  The ground
 # teacher's 6 rad/s attitude loop is sized for 50 Hz across the link; on board it would leave a
 # 260 ms equivalent lag under the ground position loop, which then fails beyond ~100 ms of link
-# round trip.  Here: roll / pitch w_n = 18 rad/s, zeta = 0.8 (kp = w_n^2, kd = 2 zeta w_n), the
-# vehicle's torque limit at hover (~80 rad/s^2) below out_max; yaw w_n = 5 rad/s, as the
-# on-board PID's (docs/FNN.md "On board").
+# round trip.  Here: roll / pitch w_n = 16 rad/s, zeta = 0.8 (kp = w_n^2, kd = 2 zeta w_n) with
+# the lead's tau_c = 30 ms (rotor speeds are measured on board; the on-board PID's value): phase
+# margin at the plant input 29 deg at 23 rad/s (the on-board PID's 29 deg at 22 rad/s), pitch
+# lag -17 / -35 deg at 3 / 6 rad/s (PID -20 / -39; `python -m fnn.linear`).  The torque limit at
+# hover (~80 rad/s^2) is below out_max.  Yaw w_n = 5 rad/s, as the on-board PID's.
 onboard:
   rate_hz: 250
+  motor_tau_c_s: 0.03
   loops:
-    roll:   {kp: 324.0, kd: 29.0, ki: 100.0, out_max: 120.0, e_scale: 0.5, e_dot_scale: 6.0, i_scale: 0.1, i_max: 0.3, i_error_max: 0.2}
-    pitch:  {kp: 324.0, kd: 29.0, ki: 100.0, out_max: 120.0, e_scale: 0.5, e_dot_scale: 6.0, i_scale: 0.1, i_max: 0.3, i_error_max: 0.2}
+    roll:   {kp: 256.0, kd: 26.0, ki: 80.0, out_max: 120.0, e_scale: 0.5, e_dot_scale: 6.0, i_scale: 0.1, i_max: 0.3, i_error_max: 0.2}
+    pitch:  {kp: 256.0, kd: 26.0, ki: 80.0, out_max: 120.0, e_scale: 0.5, e_dot_scale: 6.0, i_scale: 0.1, i_max: 0.3, i_error_max: 0.2}
     yaw:    {kp: 25.0, kd: 10.0, ki: 5.0, out_max: 10.0, e_scale: 1.0, e_dot_scale: 3.0, i_scale: 0.5, i_max: 1.0, i_error_max: 0.3}
 # On-line adaptation (fnn/adaptation.py, AdaptationConfig).  error_gain: the normalised (e, ė)
 # are multiplied by it before the Table 7-1 inference; at 1 a well-tracking loop's errors
