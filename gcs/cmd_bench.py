@@ -53,10 +53,19 @@ def swarm(
     switch_interval_ms: float = typer.Option(
         0.0, "--switch-interval-ms", min=0.0,
         help="Python's thread switch interval during the runs (0: keep the 5 ms default)"),
+    layout: str = typer.Option("processes", "--layout",
+                               help="processes (fleet in a gcs sitl child) or embedded"),
+    repeats: int = typer.Option(3, "--repeats", min=1, help="runs per N (majority, medians)"),
+    compare: bool = typer.Option(True, "--compare/--no-compare",
+                                 help="also fly the largest N queued / coalesced / embedded"),
     as_json: bool = typer.Option(False, "--json"),
 ) -> None:
     """Largest N whose 50 Hz ground loops all hold real time; CPU and zenoh latency at that N."""
-    from gcs.bench_swarm import bench_swarm
+    from gcs.bench_swarm import LAYOUTS, bench_swarm
+    from gcs.errors import BadInputError
 
+    if layout not in LAYOUTS:
+        raise BadInputError(f"--layout: choose one of {', '.join(LAYOUTS)}, got {layout!r}")
     _emit(bench_swarm(seconds=seconds, max_count=max_count, count=count,
-                      switch_interval_ms=switch_interval_ms or None), as_json)
+                      switch_interval_ms=switch_interval_ms or None, layout=layout,
+                      compare=compare, repeats=repeats), as_json)

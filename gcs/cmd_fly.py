@@ -81,7 +81,7 @@ def fly_command(
                           lockstep=lockstep, seed=seed, out=out, records=True,
                           sensor_noise=sensor_noise, as_json=as_json, zenoh=zenoh,
                           zenoh_config=zenoh_config, zenoh_connect=zenoh_connect,
-                          zenoh_listen=zenoh_listen)
+                          zenoh_listen=zenoh_listen, fleet_proc=False)
         return
     if controller_file is not None and not controller_file.is_file():
         raise BadInputError(f"--controller-file: no such file {controller_file}")

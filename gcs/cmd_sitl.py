@@ -11,6 +11,11 @@ Vehicle k (k = 0 .. N-1) speaks on every ``--mavlink`` URL with the port + k; wi
 ``--mavlink`` and N > 1 that is PX4's multi-vehicle convention, ``udpout:127.0.0.1:14540 + k``.
 Vehicle k boots ``--spacing-m`` * k east of home.
 
+``--report-json FILE`` writes, at exit, how the loop kept time: the vehicles' time at the end,
+the clock time the loop ran, the p50 / p99 / max of how far the vehicles' time was behind the
+clock after each exchange and those samples, ``[t, lag]`` in s since the loop started
+(``sitl_plant.vehicle_runner``: ``lag_s``); ``gcs bench swarm`` reads it.
+
 Wind: the SIM_WIND_* parameters (ArduPilot's) always; ``--wind FILE`` adds a wind from a YAML
 file (a ``wind:`` mapping as in a mission, or a mission file whose ``wind:`` is used), built by
 ``sitl_plant.wind.wind_from_config`` with the vehicle's Generator.
@@ -19,6 +24,7 @@ file (a ``wind:`` mapping as in a mission, or a mission file whose ``wind:`` is 
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
 import re
 import signal
@@ -157,6 +163,19 @@ def build_vehicle(model: str = "full", vehicle_file: Path | None = None, sysid: 
                    signing_time_s=clock_for_signing, wind_factory=wind_factory_with(wind))
 
 
+def write_loop_report(path: Path, count: int, t_end_s: float, loop_s: float,
+                      lags_s: list[tuple[float, float]]) -> None:
+    """The ``--report-json`` file (see the module docstring)."""
+    lag = np.asarray([x for _, x in lags_s] or [0.0])
+    Path(path).write_text(json.dumps({
+        "count": count, "t_end_s": t_end_s, "loop_s": loop_s, "exchanges": len(lags_s),
+        "lag_p50_ms": float(np.percentile(lag, 50) * 1e3),
+        "lag_p99_ms": float(np.percentile(lag, 99) * 1e3),
+        "lag_max_ms": float(lag.max() * 1e3),
+        "lag_samples_s": [[round(t, 6), round(x, 6)] for t, x in lags_s],
+    }), encoding="utf-8")
+
+
 def sitl(
     model: ModelName = typer.Option(ModelName.full, "--model", help="full or thesis"),
     vehicle: Path = typer.Option(None, "--vehicle", help="vehicle YAML (default poyi2014)"),
@@ -181,6 +200,8 @@ def sitl(
                               "to the SIM_WIND_* wind"),
     sensor_noise: bool = typer.Option(True, "--sensor-noise/--no-sensor-noise",
                                       help="sensor noise and bias in the telemetry"),
+    report_json: Path = typer.Option(None, "--report-json",
+                                     help="write how the loop kept time here at exit"),
 ) -> None:
     """Run the SITL quad-rotor with its MAVLink endpoint (PX4-style modes, see docs/VEHICLE.md)."""
     if duration is not None and not duration > 0:
@@ -212,20 +233,25 @@ def sitl(
         transports = [[stack.enter_context(open_transport(u)) for u in us] for us in url_sets]
         for s in previous:
             signal.signal(s, _on_signal)
+        lags: list[tuple[float, float]] = []
         try:
             clock = RealTimeClock() if realtime else SimClock()
+            c0 = clock.now()
             ids = f"sysid {sysid}" if count == 1 else f"sysids {sysid}..{sysid + count - 1}"
             typer.echo(f"gcs sitl: {model.value} model, {ids}, on {', '.join(urls)}"
                        + (" (signed)" if key else ""), err=True)
             if count == 1:
                 t_end = run_vehicle(fleet[0], transports[0], clock, duration,
-                                    lambda: stop["flag"])
+                                    lambda: stop["flag"], lag_s=lags)
             else:
                 t_end = run_fleet(Fleet(fleet), transports, clock, duration,
-                                  lambda: stop["flag"])
+                                  lambda: stop["flag"], lag_s=lags)
+            loop_s = clock.now() - c0
         finally:
             for s, h in previous.items():
                 signal.signal(s, h)
+    if report_json is not None:
+        write_loop_report(report_json, count, t_end, loop_s, lags)
     for v in fleet:
         c = v.all_counters()
         rejected = (c["mavlink_unsigned_rejected"] + c["mavlink_bad_signature"]

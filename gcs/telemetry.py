@@ -17,7 +17,11 @@ The flight loop must never wait on the network: every ``publish_*`` only snapsho
 arguments and appends them to a bounded queue (``DropOldestQueue``; when full the oldest item is
 dropped and counted).  A background thread does the JSON encoding and the zenoh ``put`` on
 publishers declared once per key (congestion control DROP, so a slow subscriber cannot stall the
-thread either).
+thread either).  The one exception is the state (``state_inline``, default on): a monitor wants
+the freshest estimate first, and the queue's thread must wait for the loop's GIL (up to the
+interpreter's 5 ms switch interval while the loop computes), so ``publish_state`` encodes the
+small state sample and hands it to zenoh on the caller's thread (~30-60 us; zenoh's own threads
+send it, and DROP congestion control never waits on the network).
 """
 
 from __future__ import annotations
@@ -215,7 +219,9 @@ class TelemetryPublisher:
     ``start=False`` leaves the sending thread unstarted (``start()`` later).
     ``raw_frames``: also publish each message's frame on ``mavlink/out``.
     ``coalesce_s``: once woken, the thread waits this long before sending, so that a loop's
-    burst of ``publish_*`` calls is not interleaved with JSON encoding (telemetry latency +2 ms)."""
+    burst of ``publish_*`` calls is not interleaved with JSON encoding (telemetry latency +2 ms).
+    ``state_inline``: ``publish_state`` puts on the caller's thread (see the module docstring);
+    False queues it like everything else."""
 
     def __init__(
         self,
@@ -227,6 +233,7 @@ class TelemetryPublisher:
         link_period_s: float = 1.0,
         raw_frames: bool = True,
         coalesce_s: float = 0.002,
+        state_inline: bool = True,
         start: bool = True,
     ) -> None:
         if queue_size < 1 or not link_period_s > 0 or not coalesce_s >= 0:
@@ -257,6 +264,11 @@ class TelemetryPublisher:
         self.discarded = 0
         self.published = 0
         self.errors = 0
+        self.state_inline = bool(state_inline)
+        #: puts made on the caller's thread (the inline states) and their errors; kept apart
+        #: from the thread's counters (each is written by one thread only)
+        self._inline_published = 0
+        self._inline_errors = 0
         self._thread: threading.Thread | None = None
         if start:
             self.start()
@@ -311,9 +323,10 @@ class TelemetryPublisher:
         """Counters: enqueued, dropped (queue full), published (puts), errors, queued,
         high_water (queue), discarded (still queued when ``close`` gave up)."""
         q = self.queue
-        return {"enqueued": q.put_count, "dropped": q.dropped, "published": self.published,
-                "errors": self.errors, "queued": len(q), "high_water": q.high_water,
-                "discarded": self.discarded}
+        return {"enqueued": q.put_count, "dropped": q.dropped,
+                "published": self.published + self._inline_published,
+                "errors": self.errors + self._inline_errors, "queued": len(q),
+                "high_water": q.high_water, "discarded": self.discarded}
 
     def flush(self, timeout_s: float = 2.0) -> bool:
         """Wait until everything queued so far has been sent (True) or ``timeout_s`` passes."""
@@ -342,7 +355,7 @@ class TelemetryPublisher:
         """The estimate (anything with ``t_s``, ``position_ned_m``, ``velocity_ned_mps``,
         ``euler_rad``, ``rates_frd_rad_s``).  Vectors are snapshotted here, converted later."""
         e = estimate
-        self.queue.put((
+        self._state((
             _STATE, int(sysid), float(e.t_s), _snap(e.position_ned_m), _snap(e.velocity_ned_mps),
             _snap(e.euler_rad), _snap(e.rates_frd_rad_s), _snap(wind_ned_mps), phase,
         ))
@@ -360,10 +373,21 @@ class TelemetryPublisher:
         phase: str | None = None,
     ) -> None:
         """``publish_state`` from loose values."""
-        self.queue.put((
+        self._state((
             _STATE, int(sysid), float(t_s), _snap(position_ned_m), _snap(velocity_ned_mps),
             _snap(euler_rad), _snap(rates_frd_rad_s), _snap(wind_ned_mps), phase,
         ))
+
+    def _state(self, item: tuple) -> None:
+        if not self.state_inline or self._closed or self._stop:
+            self.queue.put(item)
+            return
+        try:
+            self._send(item, inline=True)
+        except Exception as exc:  # never into the flight loop; counted as the thread counts
+            self._inline_errors += 1
+            log.log(logging.WARNING if self._inline_errors == 1 else logging.DEBUG,
+                    "telemetry state not published: %s", exc)
 
     def publish_link(
         self,
@@ -435,18 +459,24 @@ class TelemetryPublisher:
         except zenoh.ZError as exc:  # querier gone
             log.debug("params reply failed: %s", exc)
 
-    def _put(self, key: str, payload: bytes, encoding: zenoh.Encoding) -> None:
+    def _put(self, key: str, payload: bytes, encoding: zenoh.Encoding,
+             inline: bool = False) -> None:
         pub = self._publishers.get(key)
         if pub is None:
             with self._decl_lock:
-                pub = self.session.declare_publisher(
-                    key, encoding=encoding, congestion_control=zenoh.CongestionControl.DROP
-                )
-                self._publishers[key] = pub
+                pub = self._publishers.get(key)
+                if pub is None:
+                    pub = self.session.declare_publisher(
+                        key, encoding=encoding, congestion_control=zenoh.CongestionControl.DROP
+                    )
+                    self._publishers[key] = pub
         pub.put(payload)
-        self.published += 1
+        if inline:
+            self._inline_published += 1
+        else:
+            self.published += 1
 
-    def _send(self, item: tuple) -> None:
+    def _send(self, item: tuple, inline: bool = False) -> None:
         kind = item[0]
         if kind == _MSG:
             sysid, compid, name, envelope, raw = mavlink_envelope(item[1])
@@ -463,7 +493,7 @@ class TelemetryPublisher:
             if sysid not in self._tokens:
                 self.add_vehicle(sysid)
             payload = state_payload(t_s, pos, vel, euler, rates, wind, phase)
-            self._put(KEY_STATE.format(sysid=sysid), dumps(payload), JSON)
+            self._put(KEY_STATE.format(sysid=sysid), dumps(payload), JSON, inline)
         elif kind == _LINK:
             _, sysid, t_s, counters = item
             if sysid not in self._tokens:
@@ -676,10 +706,12 @@ def format_live_line(state_payload: Mapping | None, link_payload: Mapping | None
 
 
 # ---- benchmark -------------------------------------------------------------------------------
-def bench_enqueue(n: int = 20_000, *, start_worker: bool = True) -> dict[str, float]:
+def bench_enqueue(n: int = 20_000, *, start_worker: bool = True,
+                  state_inline: bool = True) -> dict[str, float]:
     """Per-call cost (µs: median, p99) of ``publish_message`` and ``publish_state`` on a
     publisher listening on a free loopback port, with its sending thread running (so the cost
-    includes contention for the GIL) or not.  For ``gcs bench``; not a test."""
+    includes contention for the GIL) or not; ``state_inline``: the publisher's (True: the state
+    call includes its encoding and zenoh put).  For ``gcs bench``; not a test."""
     import time
 
     import numpy as np
@@ -696,7 +728,8 @@ def bench_enqueue(n: int = 20_000, *, start_worker: bool = True) -> dict[str, fl
                         rates_frd_rad_s=vec)
     out: dict[str, float] = {}
     opts = ZenohOptions(role=Role.PUBLISHER, listen=(free_loopback_endpoint(),))
-    with TelemetryPublisher(options=opts, queue_size=max(1024, n), start=start_worker) as tp:
+    with TelemetryPublisher(options=opts, queue_size=max(1024, n), start=start_worker,
+                            state_inline=state_inline) as tp:
         for name, call in (("publish_message", lambda: tp.publish_message(msg)),
                            ("publish_state", lambda: tp.publish_state(1, est))):
             samples = np.empty(n)

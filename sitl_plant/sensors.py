@@ -32,7 +32,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from links.frames import quat_multiply, quat_to_dcm, quat_to_euler, thesis_to_ned
+from links.frames import quat_to_dcm, thesis_to_ned
 from sitl_plant.errors import PlantConfigError
 from sitl_plant.model import PlantModel, Truth
 from sitl_plant.params import VehicleParams
@@ -310,18 +310,38 @@ class Mocap(_Seeded):
         c = self.config
         pos = sample.truth.position_ned_m + c.position_noise_m * self._rng.normal(size=3)
         e = c.attitude_noise_rad * self._rng.normal(size=3)  # rotation vector, body axes
-        angle = float(np.linalg.norm(e))
-        if angle > 0:
-            dq = np.concatenate([[math.cos(angle / 2)], math.sin(angle / 2) * e / angle])
-        else:
-            dq = np.array([1.0, 0.0, 0.0, 0.0])
-        q = quat_multiply(sample.truth.quaternion, dq)
-        q = q / np.linalg.norm(q)
-        return MocapReading(sample.t_s, pos, q, quat_to_euler(q))
+        q, euler = noisy_attitude(sample.truth.quaternion, e)
+        return MocapReading(sample.t_s, pos, q, euler)
 
     def reset(self) -> None:
         self._reset_rng()
         self._gate.reset()
+
+
+def noisy_attitude(quaternion, rotation_vector_rad) -> tuple[np.ndarray, np.ndarray]:
+    """``quaternion`` (body FRD -> NED, [w, x, y, z]) turned by the small body-axes rotation
+    ``rotation_vector_rad``: (q * dq normalised, its Z-Y-X Euler angles), in scalar code (the
+    ``links.frames`` helpers cost ~60-85 us a sample; tests/test_fleet.py compares the two)."""
+    ex, ey, ez = (float(v) for v in rotation_vector_rad)
+    angle = math.sqrt(ex * ex + ey * ey + ez * ez)
+    if angle > 0:
+        k = math.sin(angle / 2) / angle
+        bw, bx, by, bz = math.cos(angle / 2), k * ex, k * ey, k * ez
+    else:
+        bw, bx, by, bz = 1.0, 0.0, 0.0, 0.0
+    aw, ax, ay, az = (float(v) for v in quaternion)
+    w = aw * bw - ax * bx - ay * by - az * bz
+    x = aw * bx + ax * bw + ay * bz - az * by
+    y = aw * by - ax * bz + ay * bw + az * bx
+    z = aw * bz + ax * by - ay * bx + az * bw
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w / n, x / n, y / n, z / n
+    euler = np.array([
+        math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
+        math.asin(min(max(2 * (w * y - z * x), -1.0), 1.0)),
+        math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)),
+    ])
+    return np.array([w, x, y, z]), euler
 
 
 class MotorSpeedSensor(_Seeded):
@@ -373,6 +393,18 @@ class Battery(_Seeded):
         self.current_a = 0.0
         self._t = None
 
+    def _current_a(self, volts, motor_speed_rad_s) -> float:
+        """``motor_currents_a(...).sum()`` in scalar code (same operations, motor by motor)."""
+        p = self.params
+        vmax, ke, r = (p.max_motor_voltage_v, p.motor_speed_constant_v_s_per_rad,
+                       p.motor_resistance_ohm)
+        total = 0.0
+        for v, w in zip(np.asarray(volts, dtype=float).tolist(),
+                        np.asarray(motor_speed_rad_s, dtype=float).tolist(), strict=True):
+            v = min(max(v, 0.0), vmax)
+            total += max((v - ke * w) / r, 0.0)
+        return total
+
     @property
     def state_of_charge(self) -> float:
         return max(0.0, 1.0 - self.drawn_mah / self.config.capacity_mah)
@@ -391,9 +423,7 @@ class Battery(_Seeded):
             # the current of the step that just ended (held over it)
             self.drawn_mah += self.current_a * (sample.t_s - self._t) / 3.6
         self._t = sample.t_s
-        self.current_a = float(
-            motor_currents_a(sample.volts, sample.truth.motor_speed_rad_s, self.params).sum()
-        )
+        self.current_a = self._current_a(sample.volts, sample.truth.motor_speed_rad_s)
         if not self._gate.due(sample.t_s):
             return None
         v = self.voltage_v

@@ -8,7 +8,11 @@ and answered at once rather than at the next period.
 With a ``RealTimeClock`` that is real time; with a ``SimClock`` it runs as fast as it can.
 ``VehicleThread`` runs the same loop on a thread (for in-process real-time tests).
 ``run_fleet`` is the same loop over a ``sitl_plant.fleet.Fleet`` (``gcs sitl --count N``), each
-vehicle with its own transports.
+vehicle with its own transports.  Both take an optional ``lag_s`` list: after every exchange it
+gets ``(t, lag)``: the clock's time since the loop started and how far the vehicles' time is
+behind the loop's schedule (s; they run whole on-board ticks, so 0 .. one tick when the loop
+keeps up; a re-anchored schedule, after a stall of more than 0.5 s, starts again from 0), which
+is how ``gcs bench swarm`` checks that the fleet kept real time.
 """
 
 from __future__ import annotations
@@ -74,14 +78,19 @@ def pump(vehicle: Vehicle, transports: Sequence[FrameTransport], t_s: float) -> 
 
 def _run(step_until: Callable[[float], None], t0_s: float,
          endpoints: Sequence[tuple[Vehicle, Sequence[FrameTransport]]], clock: Clock,
-         duration_s: float | None, should_stop: Callable[[], bool], poll_period_s: float) -> None:
-    start = clock.now()
+         duration_s: float | None, should_stop: Callable[[], bool], poll_period_s: float,
+         lag_s: list[tuple[float, float]] | None = None,
+         t_now: Callable[[], float] | None = None) -> None:
+    start = origin = clock.now()
     k = 0
     while not should_stop():
         now = clock.now() - start
         if duration_s is not None and now >= duration_s:
             break
         pump_many(step_until, endpoints, t0_s + now)
+        if lag_s is not None and t_now is not None:
+            done = clock.now()
+            lag_s.append((done - origin, done - start - (t_now() - t0_s)))
         k += 1
         nxt = start + k * poll_period_s
         if clock.now() > nxt + 0.5:  # far behind (suspended?): re-anchor instead of bursting
@@ -115,11 +124,12 @@ def run_vehicle(
     duration_s: float | None = None,
     should_stop: Callable[[], bool] = lambda: False,
     poll_period_s: float = 0.004,
+    lag_s: list[tuple[float, float]] | None = None,
 ) -> float:
     """Run until ``duration_s`` of clock time has passed or ``should_stop()``; returns the
-    vehicle's time at the end."""
+    vehicle's time at the end.  ``lag_s``: see the module docstring."""
     _run(vehicle.step_until, vehicle.t_s, [(vehicle, transports)], clock, duration_s,
-         should_stop, poll_period_s)
+         should_stop, poll_period_s, lag_s, lambda: vehicle.t_s)
     return vehicle.t_s
 
 
@@ -130,13 +140,14 @@ def run_fleet(
     duration_s: float | None = None,
     should_stop: Callable[[], bool] = lambda: False,
     poll_period_s: float = 0.004,
+    lag_s: list[tuple[float, float]] | None = None,
 ) -> float:
     """``run_vehicle`` for a fleet: ``transports[i]`` are vehicle i's; one batched physics
     step per on-board tick for all.  Returns the fleet's time at the end."""
     if len(transports) != len(fleet):
         raise ValueError(f"{len(fleet)} vehicles but {len(transports)} transport lists")
     _run(fleet.step_until, fleet.t_s, list(zip(fleet.vehicles, transports, strict=True)),
-         clock, duration_s, should_stop, poll_period_s)
+         clock, duration_s, should_stop, poll_period_s, lag_s, lambda: fleet.t_s)
     return fleet.t_s
 
 

@@ -88,10 +88,15 @@ def test_that_bad_swarm_arguments_exit_2(capsys, argv):
 
 
 @pytest.mark.realtime
-def test_that_the_swarm_benchmark_flies_two_vehicles_in_real_time_for_a_second():
+@pytest.mark.parametrize("layout", ["embedded", "processes"])
+def test_that_the_swarm_benchmark_flies_two_vehicles_in_real_time_for_a_second(layout):
     from gcs.bench_swarm import run_once
 
-    r = run_once(2, seconds=1.0)
+    r = run_once(2, seconds=1.0, layout=layout)
     assert r["count"] == 2 and r["zenoh_samples"] > 20  # ~50 per vehicle-second
     assert r["sysids_seen"] == [1, 2]  # one publisher, keys per sysid
-    assert r["sim_over_wall"] > 0.5 and r["cpu_cores"] > 0
+    assert r["cpu_cores"] > 0
+    if layout == "embedded":
+        assert r["sim_over_wall"] > 0.5
+    else:  # the fleet process reported its exchanges during the flight
+        assert r["cpu_cores_fleet"] > 0 and 0 <= r["fleet_lag_p50_ms"] < 1000

@@ -212,7 +212,7 @@ def test_that_each_vehicle_has_a_liveliness_token_until_close(endpoint, monitor_
 
 
 def test_that_the_queue_drops_the_oldest_when_nothing_drains(endpoint, monitor_session):
-    tp = publisher(endpoint, queue_size=8, start=False)
+    tp = publisher(endpoint, queue_size=8, start=False, state_inline=False)
     try:
         for i in range(20):
             tp.publish_state_values(5, t_s=float(i), position_ned_m=(0, 0, 0),
@@ -249,6 +249,28 @@ def test_that_publishing_never_blocks_with_no_thread_and_no_subscriber(endpoint)
         assert tp.stats["dropped"] == 20_000 - 64
     finally:
         tp.close()
+
+
+def test_that_an_inline_state_goes_out_without_the_thread(endpoint, monitor_session):
+    """The state is put on the caller's thread: it arrives with the sending thread never
+    started (a queued item could not), and nothing is queued for it."""
+    tp = publisher(endpoint, start=False)
+
+    def send():
+        assert wait_for_subscriber(tp.session, "fnn-gcs/4/state", 10.0)
+        for i in range(5):
+            tp.publish_state_values(4, t_s=float(i), position_ned_m=(1, 2, -3),
+                                    velocity_ned_mps=(3, 4, 0), euler_rad=(0, 0, 0),
+                                    rates_frd_rad_s=(0, 0, 0))
+
+    try:
+        got = collect(monitor_session, "fnn-gcs/4/state", count=5, timeout_s=10, on_ready=send)
+        assert tp.stats["queued"] == 0 and tp.stats["enqueued"] == 0
+        assert tp.stats["published"] == 5
+    finally:
+        tp.close()
+    assert [r.json()["t_s"] for r in got] == [0.0, 1.0, 2.0, 3.0, 4.0]
+    assert got[0].json()["speed_mps"] == 5.0
 
 
 def test_drop_oldest_queue_counts():
