@@ -89,6 +89,14 @@ def _x_values(values: Sequence) -> tuple[np.ndarray, list[str] | None]:
     return np.arange(len(uniq), dtype=float), [_label(v) for v in uniq]
 
 
+def _log_axis(values: Sequence[float]) -> bool:
+    """A metric over more than two decades, all positive (mm while a vehicle flies, metres
+    once it diverges), is drawn on a log axis."""
+    vals = np.asarray(values, float)
+    vals = vals[np.isfinite(vals)]
+    return bool(vals.size and vals.min() > 0 and vals.max() / vals.min() > 100)
+
+
 def plot_metric(rows: list[dict], x: str, metric: str, label: str, facets: Sequence[str],
                 path: Path, title: str = "") -> Path:
     """One PNG: ``metric`` against ``x``, a panel per facet combination, a line per
@@ -110,6 +118,7 @@ def plot_metric(rows: list[dict], x: str, metric: str, label: str, facets: Seque
     uniq = sorted(set(xs_all), key=lambda v: (isinstance(v, str), _num(v), str(v)))
     pos_of = {_label(v): p for v, p in zip(uniq, positions, strict=True)}
     lines = sorted({tuple(r.get(c) for c in _LINES) for r in rows}, key=str)
+    log_y = _log_axis([_num(r.get(metric)) for r in rows])
     for k, combo in enumerate(combos):
         ax = axes[k // ncols][k % ncols]
         sub = [r for r in rows if all(r.get(f) == v for f, v in zip(facets, combo, strict=True))]
@@ -134,6 +143,8 @@ def plot_metric(rows: list[dict], x: str, metric: str, label: str, facets: Seque
         ax.set_title(", ".join(f"{f}={_label(v)}" for f, v in zip(facets, combo, strict=True))
                      or title, fontsize=9)
         ax.grid(True, alpha=0.3)
+        if log_y:
+            ax.set_yscale("log")
         if ticks is not None:
             ax.set_xticks(positions, ticks)
         if k % ncols == 0:
