@@ -131,11 +131,14 @@ def parse_home(text: str | None) -> tuple[float, float, float] | None:
     return lat, lon, alt
 
 
-def make_onboard_controller(model_name: str, params):
-    """The on-board cascaded PID (``fnn.pid.OnboardPid``)."""
-    from fnn.pid import OnboardPid
+def make_onboard_controller(model_name: str, params, onboard: str = "pid",
+                            controller_file: Path | None = None):
+    """The vehicle's on-board loops: the cascaded PID (``fnn.pid.OnboardPid``) or the
+    fuzzy-neural attitude controller (``fnn.flight.FnnOnboard``, from ``controller_file`` or the
+    shipped weights) -- the same choice as ``gcs fly --onboard``."""
+    from gcs.fly import onboard_controller
 
-    return OnboardPid.for_model(make_model(model_name), params)
+    return onboard_controller(onboard, make_model(model_name), params, controller_file)
 
 
 def build_vehicle(model: str = "full", vehicle_file: Path | None = None, sysid: int = 1,
@@ -143,7 +146,8 @@ def build_vehicle(model: str = "full", vehicle_file: Path | None = None, sysid: 
                   home: tuple[float, float, float] | None = None, seed: int = 0,
                   realtime_signing: bool = True, offboard_on_setpoint: bool = False,
                   sensor_noise: bool = True, wind: dict | None = None,
-                  start_east_m: float = 0.0) -> Vehicle:
+                  start_east_m: float = 0.0, onboard: str = "pid",
+                  controller_file: Path | None = None) -> Vehicle:
     """The vehicle ``gcs sitl`` runs (also used by tests and other commands)."""
     if not 1 <= sysid <= 255:
         raise BadInputError(f"--sysid: must be 1..255, got {sysid}")
@@ -159,7 +163,8 @@ def build_vehicle(model: str = "full", vehicle_file: Path | None = None, sysid: 
     clock_for_signing = RealTimeClock().wall_time_s if realtime_signing else None
     # a vehicle's streams depend on the seed and its sysid only (not on how many run)
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(sysid,)))
-    return Vehicle(params, make_onboard_controller(model, params), config, rng=rng,
+    return Vehicle(params, make_onboard_controller(model, params, onboard, controller_file),
+                   config, rng=rng,
                    signing_time_s=clock_for_signing, wind_factory=wind_factory_with(wind))
 
 
@@ -202,6 +207,10 @@ def sitl(
                                       help="sensor noise and bias in the telemetry"),
     report_json: Path = typer.Option(None, "--report-json",
                                      help="write how the loop kept time here at exit"),
+    onboard: str = typer.Option("pid", "--onboard", help="the on-board loops: pid (cascaded "
+                                "PID) or fnn (the fuzzy-neural attitude controller)"),
+    controller_file: Path = typer.Option(None, "--controller-file",
+                                         help="with --onboard fnn: a weights file"),
 ) -> None:
     """Run the SITL quad-rotor with its MAVLink endpoint (PX4-style modes, see docs/VEHICLE.md)."""
     if duration is not None and not duration > 0:
@@ -213,11 +222,16 @@ def sitl(
                             f"{count} from sysid {sysid}")
     if not (np.isfinite(spacing_m) and spacing_m >= 0):
         raise BadInputError(f"--spacing-m: must be >= 0, got {spacing_m}")
+    if onboard not in ("pid", "fnn"):
+        raise BadInputError(f"--onboard: choose pid or fnn, got {onboard!r}")
+    if controller_file is not None and onboard != "fnn":
+        raise BadInputError("--controller-file: only with --onboard fnn")
     key = parse_signing_key(signing_key)
     wind_cfg = load_wind_file(wind) if wind is not None else None
     fleet = [build_vehicle(model.value, vehicle, sysid + k, compid, key, parse_home(home), seed,
                            offboard_on_setpoint=offboard_on_setpoint, sensor_noise=sensor_noise,
-                           wind=wind_cfg, start_east_m=k * spacing_m)
+                           wind=wind_cfg, start_east_m=k * spacing_m, onboard=onboard,
+                           controller_file=controller_file)
              for k in range(count)]
     base_urls = list(mavlink) if mavlink else list(
         DEFAULT_URLS if count == 1 else DEFAULT_FLEET_URLS)

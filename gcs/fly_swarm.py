@@ -345,7 +345,8 @@ def fleet_process(entries: list[tuple[int, Mission]], opts: FlyOptions,
     """``gcs sitl --count N`` for ``entries`` (from ``swarm_from_mission``: sysids 1..N, vehicle
     k ``spacing_m`` east of vehicle k - 1, the mission's vehicle file, plant and wind) as a child
     process, stopped with SIGTERM on exit.  Refuses what ``gcs sitl`` cannot reproduce of the
-    embedded world (other starts or sysids, run variations, another on-board controller)."""
+    embedded world (other starts or sysids, run variations); the on-board loops are the ones
+    ``gcs fly`` would inject (``--onboard``: the FNN attitude loop for fnn controllers)."""
     from gcs.fly import _onboard_name
     from sitl_plant.params import load_vehicle
 
@@ -361,8 +362,10 @@ def fleet_process(entries: list[tuple[int, Mission]], opts: FlyOptions,
             or tuple(opts.motor_thrust_factor) != (1.0, 1.0, 1.0, 1.0)):
         raise BadInputError("--fleet-process: gcs sitl flies the vehicle file as it is (no mass "
                             "scale, motor factors, compensation or extra wind)")
-    if _onboard_name(opts) != "pid":
-        raise BadInputError("--fleet-process: gcs sitl's on-board loops are the cascaded PID")
+    onboard = _onboard_name(opts)
+    onboard_args = ["--onboard", onboard]
+    if onboard == "fnn" and opts.controller_file is not None:
+        onboard_args += ["--controller-file", str(opts.controller_file)]
     if load_vehicle(mission.vehicle_path()).ground_down_m != mission.ground_down_m:
         raise BadInputError("--fleet-process: the mission's ground_down_m differs from its "
                             "vehicle file's")
@@ -377,7 +380,7 @@ def fleet_process(entries: list[tuple[int, Mission]], opts: FlyOptions,
             "--spacing-m", repr(float(spacing_m)), "--seed", str(opts.seed), "--duration",
             repr(float(max_s)), "--report-json", str(report), "--model", opts.plant,
             "--vehicle", str(mission.vehicle_path()), "--wind", str(wind),
-            "--sensor-noise" if opts.sensor_noise else "--no-sensor-noise")
+            "--sensor-noise" if opts.sensor_noise else "--no-sensor-noise", *onboard_args)
         with open(Path(tmp) / "stderr.txt", "w+b") as err:
             proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err)
             child = FleetProcess(proc, [f"udpin:127.0.0.1:{p}" for p in ports])

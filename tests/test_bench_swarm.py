@@ -91,7 +91,7 @@ def test_that_fleet_process_without_realtime_and_count_exits_2(capsys, argv):
 
 @pytest.mark.parametrize(("change", "needle"), [
     ({"mass_scale": 1.5}, "mass scale"),
-    ({"controller": "fnn", "mode": "offboard-attitude"}, "on-board"),
+    ({"compensated": True}, "compensation"),
 ])
 def test_that_fleet_process_refuses_what_gcs_sitl_cannot_reproduce(change, needle):
     from gcs.fly_swarm import fleet_process
@@ -131,3 +131,17 @@ def test_that_a_repeated_benchmark_n_holds_by_majority_with_median_figures(monke
     assert r["tick_lag_p99_ms"] == np.median([9.0, 40.0, 12.0])
     assert r["zenoh_latency_p99_ms"] == np.median([4.0, 30.0, 6.0])
     assert r["telemetry_dropped"] == 2
+
+
+def test_that_gcs_sitl_flies_the_fnn_attitude_loop_on_board(tmp_path, capsys):
+    from fnn.flight import FnnOnboard
+    from fnn.pid import OnboardPid
+    from gcs.cmd_sitl import build_vehicle
+
+    assert isinstance(build_vehicle(onboard="fnn", realtime_signing=False).controller, FnnOnboard)
+    assert isinstance(build_vehicle(realtime_signing=False).controller, OnboardPid)
+    port = free_udp_port()
+    assert main(["sitl", "--onboard", "fnn", "--no-realtime", "--duration", "0.2", "--mavlink",
+                 f"udpout:127.0.0.1:{port}"]) == 0
+    assert main(["sitl", "--onboard", "magic", "--no-realtime", "--duration", "0.2"]) == 2
+    assert "--onboard" in capsys.readouterr().err
