@@ -76,10 +76,12 @@ def _pid(g: np.ndarray, s: np.ndarray, derivative_filter_s: float = 0.0) -> np.n
 
 def fnn_loop_open_responses(mode: str, gains: Mapping[str, np.ndarray], config: HierarchyConfig,
                             params: VehicleParams, delay_s: float = 0.0, motor_lag: bool = True,
-                            w: np.ndarray = _W) -> dict[str, np.ndarray]:
+                            w: np.ndarray = _W, predict: bool = False) -> dict[str, np.ndarray]:
     """Open-loop responses of the hierarchy's loops in ``mode`` (see the module docstring);
     ``attitude`` is in the result for ``offboard-motors`` (a link loop there) and as
-    ``onboard_attitude`` for ``offboard-attitude``."""
+    ``onboard_attitude`` for ``offboard-attitude``.  ``predict``: the ground estimator's forward
+    prediction, the position (not the velocity) propagated by the round trip with the delayed
+    velocity: the position error's terms (``k_p``, ``k_i``) gain the lead ``1 + s delay_s``."""
     if mode not in ("offboard-motors", "offboard-attitude"):
         raise ValueError(f"unknown mode {mode!r}")
     s = 1j * w
@@ -101,10 +103,16 @@ def fnn_loop_open_responses(mode: str, gains: Mapping[str, np.ndarray], config: 
     l_att = _pid(att_gains, s) * plant_att
     kp, _, ki = att_gains
     t_att = (kp + ki / s) * plant_att / (1.0 + l_att)  # attitude reference -> attitude
-    l_ph = _pid(gains["north"], s) * (t_att / g) * d_outer * g / s**2
+    lead = 1.0 + s * delay_s if predict else np.ones_like(s)
+
+    def position_law(g3: np.ndarray) -> np.ndarray:
+        kp_, kd_, ki_ = g3
+        return (kp_ + ki_ / s) * lead + kd_ * s
+
+    l_ph = position_law(gains["north"]) * (t_att / g) * d_outer * g / s**2
     l_vv = _pid(gains["throttle"], s, config.rate_derivative_filter_s) * lag * d_vert / s
     t_vv = l_vv / (1.0 + l_vv)
-    l_pv = _pid(gains["down"], s) * t_vv / s
+    l_pv = position_law(gains["down"]) * t_vv / s
     out = {"attitude" if mode == "offboard-motors" else "onboard_attitude": l_att,
            "position_horizontal": l_ph, "velocity_vertical": l_vv, "position_vertical": l_pv}
     return out

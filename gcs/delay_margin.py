@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fnn.pid import (
+    _W,
     LoopMargins,
     PidConfig,
     _margins,
@@ -68,13 +69,28 @@ class PredictedLimit:
 
 
 def link_loop_responses(mode: str, config: PidConfig, params: VehicleParams, delay_s: float,
-                        motor_lag: bool = True) -> dict:
-    """Open-loop responses L(jw) of ``mode``'s link loops (``fnn.pid.loop_open_responses``)."""
+                        motor_lag: bool = True, predict: bool = False) -> dict:
+    """Open-loop responses L(jw) of ``mode``'s link loops (``fnn.pid.loop_open_responses``).
+
+    ``predict``: the ground estimator's forward prediction (``gcs/estimator.py``): the position
+    fed back is the delayed one plus the delayed velocity times the round trip, i.e. the
+    position loops' feedback gains the lead ``1 + s delay_s`` (velocity is not predicted)."""
     if mode == "offboard-motors":
-        return loop_open_responses(config.offboard_motors, params, delay_s, motor_lag)
-    r = loop_open_responses(config.offboard_attitude, params, delay_s, motor_lag,
-                            inner=config.onboard)
-    return {k: v for k, v in r.items() if not k.startswith("onboard_")}
+        gains = config.offboard_motors
+        r = loop_open_responses(gains, params, delay_s, motor_lag)
+    else:
+        gains = config.offboard_attitude
+        r = loop_open_responses(gains, params, delay_s, motor_lag, inner=config.onboard)
+        r = {k: v for k, v in r.items() if not k.startswith("onboard_")}
+    if predict and delay_s > 0:
+        s = 1j * _W
+        lead = 1.0 + s * delay_s
+        pg = gains.position
+        for pos, vel, kp in (("position_horizontal", "velocity_horizontal", pg.kp_horizontal_1_s),
+                             ("position_vertical", "velocity_vertical", pg.kp_vertical_1_s)):
+            t_vel = r[vel] / (1.0 + r[vel])
+            r[pos] = kp * lead * t_vel / s
+    return r
 
 
 def _windings(responses: dict) -> dict[str, int]:
@@ -124,7 +140,8 @@ def limit_from_responses(mode: str, responses: Callable[[float], dict], tol_ms: 
 
 def predicted_limit(mode: str, config: PidConfig | None = None,
                     params: VehicleParams | None = None, motor_lag: bool = True,
-                    tol_ms: float = 0.05, max_ms: float = 5000.0) -> PredictedLimit:
+                    tol_ms: float = 0.05, max_ms: float = 5000.0,
+                    predict: bool = False) -> PredictedLimit:
     """The first link loop of ``mode``'s PID cascade to lose its phase margin as the round
     trip grows.
 
@@ -133,17 +150,20 @@ def predicted_limit(mode: str, config: PidConfig | None = None,
     limit.  The delay is therefore raised in the whole model (bisection on ``delay_s``)
     until some loop's phase margin reaches zero.  For the innermost link loop that point is
     exactly its zero-delay ``PM / w_c``.  A loop counts as lost when ``1 + L`` crosses the
-    origin (:func:`_windings`)."""
+    origin (:func:`_windings`).  ``predict``: with the estimator's forward prediction in the
+    model (:func:`link_loop_responses`)."""
     config = config if config is not None else load_pid_config()
     params = params if params is not None else load_vehicle()
     return limit_from_responses(
-        mode, lambda d: link_loop_responses(mode, config, params, d, motor_lag), tol_ms, max_ms)
+        mode, lambda d: link_loop_responses(mode, config, params, d, motor_lag, predict),
+        tol_ms, max_ms)
 
 
 def fnn_predicted_limit(mode: str, weights_file=None, params: VehicleParams | None = None,
-                        motor_lag: bool = True) -> PredictedLimit:
+                        motor_lag: bool = True, predict: bool = False) -> PredictedLimit:
     """The same for the fuzzy-neural hierarchy linearised at hover (``fnn.linear``: the trained
-    networks' own gains; adaptation and forward prediction not modelled)."""
+    networks' own gains; adaptation not modelled; ``predict``: the forward prediction's lead on
+    the position errors)."""
     from fnn.flight import DEFAULT_WEIGHTS, load_weights
     from fnn.hierarchy import load_config
     from fnn.linear import fnn_loop_open_responses, hierarchy_gains
@@ -153,7 +173,8 @@ def fnn_predicted_limit(mode: str, weights_file=None, params: VehicleParams | No
     gains = hierarchy_gains(load_weights(weights_file or DEFAULT_WEIGHTS)[0])
 
     def responses(delay_s: float) -> dict:
-        r = fnn_loop_open_responses(mode, gains, cfg, params, delay_s, motor_lag)
+        r = fnn_loop_open_responses(mode, gains, cfg, params, delay_s, motor_lag,
+                                    predict=predict)
         return {k: v for k, v in r.items() if not k.startswith("onboard_")}
 
     return limit_from_responses(mode, responses)
@@ -248,12 +269,16 @@ def study_table(rows: Iterable[dict], config: PidConfig | None = None,
         if ctrl in ("pid", "fnn", "fnn-static") and c.get("mode") is not None:
             plant = c.get("plant", "full")
             model = "pid" if ctrl == "pid" else "fnn"  # adaptation is not in the linear model
-            k = (model, c["mode"], plant)
+            pred = c.get("predict")
+            pred = True if pred is None else bool(pred)  # the sweep's default
+            k = (model, c["mode"], plant, pred)
             if k not in cache:
                 lag = plant in (None, "full")
-                cache[k] = (predicted_limit(c["mode"], config, params, motor_lag=lag)
+                cache[k] = (predicted_limit(c["mode"], config, params, motor_lag=lag,
+                                            predict=pred)
                             if model == "pid" else
-                            fnn_predicted_limit(c["mode"], params=params, motor_lag=lag))
+                            fnn_predicted_limit(c["mode"], params=params, motor_lag=lag,
+                                                predict=pred))
             p = cache[k]
             row["predicted_delay_margin_ms"] = p.max_round_trip_ms
             row["limiting_loop"] = p.limiting_loop

@@ -213,8 +213,9 @@ def render_sweep_report(out_dir: str | Path, report_path: str | Path | None = No
                   "(every seed) completed without crashing. Predicted: the round trip at which "
                   "the first of the mode's link loops loses stability in the linearised model "
                   "at hover (`gcs/delay_margin.py`): the PID cascade for pid, the hierarchy "
-                  "with its trained networks' gains for fnn / fnn-static (`fnn/linear.py`; "
-                  "adaptation and forward prediction are not in either model).", "",
+                  "with its trained networks' gains for fnn / fnn-static (`fnn/linear.py`), "
+                  "each with the estimator's forward prediction when the runs had it "
+                  "(adaptation is not modelled).", "",
                   study_table_markdown(study_table(rows)), ""]
     written: list[Path] = []
     plot_root = out / PLOT_DIR

@@ -100,9 +100,9 @@ def test_that_the_measured_limit_is_the_last_latency_before_the_first_failure():
     assert limits["offboard-attitude"].runs == 10
     table = study_table(rows)
     assert {r["mode"] for r in table} == {"offboard-motors", "offboard-attitude"}
-    for r in table:
+    for r in table:  # the rows flew with prediction on: the model has it too
         assert r["predicted_delay_margin_ms"] == pytest.approx(
-            predicted_limit(r["mode"]).max_round_trip_ms)
+            predicted_limit(r["mode"], predict=True).max_round_trip_ms)
 
 
 def test_that_a_varying_parameter_splits_the_measured_combinations():
@@ -110,3 +110,30 @@ def test_that_a_varying_parameter_splits_the_measured_combinations():
             for lat in (0, 50, 100) for predict in (True, False)]
     limits = {m.combination["predict"]: m.max_flying_latency_ms for m in measured_limits(rows)}
     assert limits == {True: 100.0, False: 50.0}
+
+
+def test_that_prediction_puts_its_lead_on_the_position_loops_only(config, params):
+    """With prediction the position feedback is p(t - d) + v(t - d) d: its loop gains the lead
+    1 + s d over the closed velocity loop; every other loop is unchanged."""
+    from fnn.pid import _W
+
+    d = 0.1
+    plain = link_loop_responses("offboard-attitude", config, params, d)
+    pred = link_loop_responses("offboard-attitude", config, params, d, predict=True)
+    s = 1j * _W
+    t_vv = plain["velocity_vertical"] / (1 + plain["velocity_vertical"])
+    want = config.offboard_attitude.position.kp_vertical_1_s * (1 + s * d) * t_vv / s
+    np.testing.assert_allclose(pred["position_vertical"], want, rtol=1e-12)
+    np.testing.assert_allclose(pred["position_vertical"] / plain["position_vertical"],
+                               1 + s * d, rtol=1e-9)
+    for k in plain:
+        if not k.startswith("position"):
+            np.testing.assert_array_equal(pred[k], plain[k])
+    # the lead lowers the tolerable round trip where a position loop limits (measured: one
+    # 25 ms grid step, docs/RESULTS.md), and changes nothing where an inner loop does
+    att = [predicted_limit("offboard-attitude", config, params, predict=p).max_round_trip_ms
+           for p in (False, True)]
+    assert att[1] < att[0] - 5
+    mot = [predicted_limit("offboard-motors", config, params, predict=p).max_round_trip_ms
+           for p in (False, True)]
+    assert abs(mot[1] - mot[0]) < 1.0
