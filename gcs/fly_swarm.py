@@ -151,6 +151,17 @@ def load_swarm(path_or_name: str | Path) -> list[tuple[int, Mission]]:
     return out
 
 
+def _record_dirs(entries: list[tuple[int, Mission]], opts: FlyOptions
+                 ) -> tuple[Path | None, list[Path | None]]:
+    """The swarm's run directory and ``sysid-K/`` per vehicle (None when not recording)."""
+    if not opts.write_records:
+        return None, [None] * len(entries)
+    name = entries[0][1].name.split(".sysid")[0]
+    out_dir = (Path(opts.out_dir) if opts.out_dir
+               else default_run_dir(f"{name}-x{len(entries)}", RealTimeClock().wall_time_s()))
+    return out_dir, [out_dir / f"sysid-{sysid}" for sysid, _ in entries]
+
+
 def fly_swarm(entries: list[tuple[int, Mission]], opts: FlyOptions) -> SwarmResult:
     """Fly every ``(sysid, mission)`` at once.  Records (if ``opts.write_records``) go to
     ``out_dir/sysid-K/`` per vehicle."""
@@ -158,13 +169,7 @@ def fly_swarm(entries: list[tuple[int, Mission]], opts: FlyOptions) -> SwarmResu
         raise BadInputError("--connect flies one external vehicle; not with --count or a swarm")
     if not entries:
         raise BadInputError("a swarm needs at least one vehicle")
-    out_dir = None
-    dirs: list[Path | None] = [None] * len(entries)
-    if opts.write_records:
-        name = entries[0][1].name.split(".sysid")[0]
-        out_dir = (Path(opts.out_dir) if opts.out_dir
-                   else default_run_dir(f"{name}-x{len(entries)}", RealTimeClock().wall_time_s()))
-        dirs = [out_dir / f"sysid-{sysid}" for sysid, _ in entries]
+    out_dir, dirs = _record_dirs(entries, opts)
     crafts, stats = fly_embedded(entries, opts, dirs)
     return SwarmResult(crafts, stats, out_dir)
 
@@ -427,13 +432,7 @@ def fly_swarm_process(entries: list[tuple[int, Mission]], opts: FlyOptions,
     (``fleet_process``) and the stations here (``fly_remote``), on the wall clock."""
     if opts.lockstep:
         raise BadInputError("--fleet-process: runs on the wall clock; use --realtime")
-    out_dir = None
-    dirs: list[Path | None] = [None] * len(entries)
-    if opts.write_records:
-        name = entries[0][1].name.split(".sysid")[0]
-        out_dir = (Path(opts.out_dir) if opts.out_dir
-                   else default_run_dir(f"{name}-x{len(entries)}", RealTimeClock().wall_time_s()))
-        dirs = [out_dir / f"sysid-{sysid}" for sysid, _ in entries]
+    out_dir, dirs = _record_dirs(entries, opts)
     with fleet_process(entries, opts, spacing_m) as fleet:
         crafts, stats = fly_remote(entries, opts, fleet.urls, ready_timeout_s=60.0,
                                    out_dirs=dirs)
