@@ -31,10 +31,10 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-import yaml
 from numba import njit
 
 from fnn.adaptation import _update_kernel
+from fnn.configfile import read_yaml
 from fnn.mixer import Mixer, MotorLead, max_collective_thrust_n, thrust_norm_from_newtons
 from fnn.pid import attitude_error_frd
 from sitl_plant.control_types import AttitudeTarget, PositionTarget, StateEstimate
@@ -205,12 +205,7 @@ def config_from_dict(data: dict, source: str = "<dict>") -> HierarchyConfig:
 
 def load_config(path: str | Path | None = None) -> HierarchyConfig:
     p = Path(path) if path is not None else DEFAULT_CONFIG
-    if not p.is_file():
-        raise HierarchyConfigError(f"FNN controller config not found: {p}")
-    try:
-        data = yaml.safe_load(p.read_text())
-    except yaml.YAMLError as exc:
-        raise HierarchyConfigError(f"{p}: not valid YAML ({exc})".replace("\n", " ")) from None
+    data = read_yaml(p, HierarchyConfigError, "FNN controller config")
     return config_from_dict(data, str(p))
 
 

@@ -31,8 +31,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from fnn.configfile import read_yaml
 from fnn.controller import MODES, Command
 from fnn.mixer import (
     Mixer,
@@ -219,13 +219,7 @@ def pid_config_from_dict(data: dict, source: str = "<dict>") -> PidConfig:
 def load_pid_config(path: str | Path | None = None) -> PidConfig:
     """Load the PID gains (default ``configs/controllers/pid.yaml``)."""
     p = Path(path) if path is not None else DEFAULT_PID_CONFIG
-    if not p.is_file():
-        raise PidConfigError(f"PID gains file not found: {p}", "pid_config")
-    try:
-        data = yaml.safe_load(p.read_text())
-    except yaml.YAMLError as exc:
-        msg = f"{p}: not valid YAML ({exc})".replace("\n", " ")
-        raise PidConfigError(msg, "pid_config") from None
+    data = read_yaml(p, lambda msg: PidConfigError(msg, "pid_config"), "PID gains file")
     return pid_config_from_dict(data, source=str(p))
 
 

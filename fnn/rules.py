@@ -12,8 +12,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from fnn.configfile import read_yaml
 from fnn.memberships import INPUT_TERMS, OUTPUT_TERMS
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -132,10 +132,5 @@ def rule_table_from_dict(data: dict, source: str = "<dict>") -> RuleTable:
 def load_rule_table(path: str | Path | None = None) -> RuleTable:
     """Load a rule table (default ``configs/fnn/table_7_1.yaml``)."""
     p = Path(path) if path is not None else DEFAULT_TABLE
-    if not p.is_file():
-        raise RuleTableError(f"rule table not found: {p}")
-    try:
-        data = yaml.safe_load(p.read_text())
-    except yaml.YAMLError as exc:
-        raise RuleTableError(f"{p}: not valid YAML ({exc})".replace("\n", " ")) from None
+    data = read_yaml(p, RuleTableError, "rule table")
     return rule_table_from_dict(data, source=str(p))

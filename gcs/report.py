@@ -148,7 +148,12 @@ def write_report(dirs: Sequence[str | Path], out: str | Path | None = None,
     """Render the report of ``dirs`` to ``out`` (default :func:`default_report_path`)."""
     runs = load_runs(dirs)
     path = Path(out) if out is not None else default_report_path(dirs)
-    text = render_report(runs, path, draw_missing_plots)
+    return write_markdown(path, render_report(runs, path, draw_missing_plots))
+
+
+def write_markdown(path: Path, text: str) -> Path:
+    """Write a report page (parents created); a path that cannot be written is bad input
+    naming ``--out``."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text, encoding="utf-8")

@@ -237,10 +237,7 @@ def render_sweep_report(out_dir: str | Path, report_path: str | Path | None = No
 def write_sweep_report(out_dir: str | Path, out: str | Path | None = None) -> Path:
     """Render the report of sweep ``out_dir`` to ``out`` (default ``OUT/report.md``)."""
     path = Path(out) if out is not None else Path(out_dir) / REPORT_MD
+    from gcs.report import write_markdown
+
     text, _ = render_sweep_report(out_dir, path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(text, encoding="utf-8")
-    except OSError as exc:
-        raise BadInputError(f"--out {path}: cannot write: {exc.strerror or exc}") from None
-    return path
+    return write_markdown(path, text)

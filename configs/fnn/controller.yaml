@@ -34,7 +34,7 @@ loops:
 # round trip.  Here: roll / pitch w_n = 16 rad/s, zeta = 0.8 (kp = w_n^2, kd = 2 zeta w_n) with
 # the lead's tau_c = 30 ms (rotor speeds are measured on board; the on-board PID's value): phase
 # margin at the plant input 29 deg at 23 rad/s (the on-board PID's 29 deg at 22 rad/s), pitch
-# lag -17 / -35 deg at 3 / 6 rad/s (PID -20 / -39; `python -m fnn.linear`).  The torque limit at
+# lag -16 / -37 deg at 3 / 6 rad/s (PID -19 / -41; `python -m fnn.frequency_response`).  The torque limit at
 # hover (~80 rad/s^2) is below out_max.  Yaw w_n = 5 rad/s, as the on-board PID's.
 onboard:
   rate_hz: 250
