@@ -53,36 +53,16 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from enum import IntEnum
 
 import numpy as np
 
+from core.modes import Phase
 from gcs.mission import Leg, Mission
 
 CRASH_IMPACT_SPEED_MPS = 1.0
 CRASH_TILT_DEG = 90.0
 CRUISE_SKIP_START_S = 2.0
 CRUISE_SKIP_END_M = 5.0
-
-
-class Phase(IntEnum):
-    """Phases of a flight, in the order they happen."""
-
-    CONNECT = 0
-    ARM = 1
-    TAKEOFF = 2
-    HOVER_SETTLE = 3
-    LEG = 4
-    HOLD = 5
-    LAND = 6
-    DONE = 7
-
-    @classmethod
-    def parse(cls, value: object) -> Phase:
-        if isinstance(value, str):
-            text = value.strip()
-            return cls(int(text)) if text.lstrip("-").isdigit() else cls[text.upper()]
-        return cls(int(value))  # type: ignore[call-overload]
 
 
 def phases_from(values) -> np.ndarray:
