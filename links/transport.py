@@ -7,17 +7,31 @@ have arrived.  :func:`open_transport` picks the implementation from a pymavlink-
     Bind ``HOST:PORT``; replies go to whoever sent the last datagram (nothing is sent before
     the first datagram arrives; such frames are counted in ``dropped_no_peer``).
 ``udpout:HOST:PORT``
-    Send to ``HOST:PORT`` from an ephemeral local port, receive the replies on it.
+    Send to ``HOST:PORT`` from an ephemeral local port, receive the replies on it.  The socket
+    is *connected*: the kernel binds it to the address of the interface that routes to the
+    target (127.0.0.1 for a loopback target, never 0.0.0.0) and delivers only datagrams from
+    ``HOST:PORT``.  ``udpout:HOST:PORT?accept=any`` keeps the route's address but takes replies
+    from any source.
+``tcpin:HOST:PORT``
+    A TCP server (as ArduPilot SITL's 5760): accepts any number of clients; a frame sent goes to
+    every connected client, frames from all clients are received.
+``tcp:HOST:PORT`` (also ``tcpout:``)
+    A TCP client connected to ``HOST:PORT`` (the connect waits at most 2 s).
 ``/dev/ttyUSB0:BAUD`` (also ``/dev/ttyUSB0,BAUD`` and ``serial:/dev/ttyUSB0:BAUD``)
     A serial device in raw 8N1 mode at ``BAUD`` (os-level ``termios``; a pty works).
 
 :func:`transport_pair` makes two connected in-process ends (no file descriptor).
 
-Wire format: on UDP one datagram is one frame, sent and returned as is.  A serial line is a byte
-stream, so the receiving side splits it into frames with the MAVLink framing alone (v2: STX
-0xFD, payload length at byte 1, 10-byte header, 2-byte CRC, 13-byte signature when
-``incompat_flags & 1``; v1: STX 0xFE, 6-byte header + payload + 2-byte CRC).  The CRC is NOT
-checked here: a corrupted frame reaches the receiver, whose MAVLink parser drops it.
+Wire format: on UDP one datagram is one frame, sent and returned as is.  A serial line or a TCP
+connection is a byte stream, so the receiving side splits it into frames with the MAVLink
+framing alone (v2: STX 0xFD, payload length at byte 1, 10-byte header, 2-byte CRC, 13-byte
+signature when ``incompat_flags & 1``; v1: STX 0xFE, 6-byte header + payload + 2-byte CRC).
+The CRC is NOT checked here: a corrupted frame reaches the receiver, whose MAVLink parser drops
+it.
+
+Authenticated peers: a ``udpin`` socket moves its reply address to a datagram's source only
+when its ``peer_filter`` (a callable on the frame; the vehicle passes a MAVLink signature check
+when it has a signing key) accepts the frame, so a stranger's junk cannot steal the telemetry.
 
 No pymavlink import here: only ``links/mavlink.py`` imports pymavlink.
 """
@@ -25,6 +39,7 @@ No pymavlink import here: only ``links/mavlink.py`` imports pymavlink.
 from __future__ import annotations
 
 import collections
+import contextlib
 import errno
 import logging
 import os
@@ -32,6 +47,7 @@ import select
 import socket
 import termios
 import tty
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -56,6 +72,10 @@ _BAUD_CONSTANTS: dict[int, int] = {
                  576000, 921600, 1000000, 1500000, 2000000, 3000000)
     if hasattr(termios, f"B{rate}")
 }
+
+
+#: decides whether a frame may move a ``udpin`` socket's reply address (an authenticated frame)
+PeerFilter = Callable[[bytes], bool]
 
 
 @runtime_checkable
@@ -138,7 +158,8 @@ class _StreamSplitter:
 # ---- URL parsing --------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class TransportUrl:
-    """A parsed transport URL.  ``kind`` is ``udpin``, ``udpout`` or ``serial``."""
+    """A parsed transport URL.  ``kind`` is ``udpin``, ``udpout``, ``tcpin``, ``tcp`` or
+    ``serial``; ``accept_any`` is the ``?accept=any`` option of ``udpout``."""
 
     url: str
     kind: str
@@ -146,6 +167,7 @@ class TransportUrl:
     port: int = 0
     device: str = ""
     baud: int = 0
+    accept_any: bool = False
 
 
 def _bad(url: str, why: str) -> LinkConfigError:
@@ -153,7 +175,8 @@ def _bad(url: str, why: str) -> LinkConfigError:
 
 
 def parse_transport_url(url: str) -> TransportUrl:
-    """Parse ``udpin:HOST:PORT``, ``udpout:HOST:PORT`` or ``/dev/DEVICE:BAUD``.
+    """Parse ``udpin:HOST:PORT``, ``udpout:HOST:PORT[?accept=any]``, ``tcpin:HOST:PORT``,
+    ``tcp:HOST:PORT`` or ``/dev/DEVICE:BAUD``.
 
     ``udp:`` is pymavlink's alias of ``udpin:``; ``udpin://HOST:PORT`` (MAVSDK spelling) is
     accepted too.  Raises :class:`LinkConfigError` naming the URL.
@@ -166,11 +189,20 @@ def parse_transport_url(url: str) -> TransportUrl:
         device_spec = rest if scheme == "serial" else text
         return _parse_serial(url, device_spec)
     if not sep:
-        raise _bad(url, "expected udpin:HOST:PORT, udpout:HOST:PORT or /dev/DEVICE:BAUD")
-    kinds = {"udpin": "udpin", "udp": "udpin", "udpout": "udpout"}
+        raise _bad(url, "expected udpin:HOST:PORT, udpout:HOST:PORT, tcpin:HOST:PORT, "
+                        "tcp:HOST:PORT or /dev/DEVICE:BAUD")
+    kinds = {"udpin": "udpin", "udp": "udpin", "udpout": "udpout", "tcpin": "tcpin",
+             "tcp": "tcp", "tcpout": "tcp"}
     if scheme not in kinds:
-        raise _bad(url, f"unknown scheme {scheme!r} (expected udpin, udpout or a /dev/ path)")
+        raise _bad(url, f"unknown scheme {scheme!r} (expected udpin, udpout, tcpin, tcp or a "
+                        "/dev/ path)")
     rest = rest.removeprefix("//")
+    rest, _, query = rest.partition("?")
+    accept_any = False
+    if query:
+        if kinds[scheme] != "udpout" or query != "accept=any":
+            raise _bad(url, f"unknown option {query!r} (only udpout takes ?accept=any)")
+        accept_any = True
     host, sep, port_text = rest.rpartition(":")
     if not sep:
         raise _bad(url, "missing port (expected HOST:PORT)")
@@ -180,10 +212,11 @@ def parse_transport_url(url: str) -> TransportUrl:
         port = int(port_text)
     except ValueError:
         raise _bad(url, f"port {port_text!r} is not an integer") from None
-    low = 0 if kinds[scheme] == "udpin" else 1  # udpin:HOST:0 binds an ephemeral port
+    # udpin:HOST:0 / tcpin:HOST:0 bind an ephemeral port
+    low = 0 if kinds[scheme] in ("udpin", "tcpin") else 1
     if not low <= port < 65536:
         raise _bad(url, f"port {port} out of range {low}..65535")
-    return TransportUrl(url=url, kind=kinds[scheme], host=host, port=port)
+    return TransportUrl(url=url, kind=kinds[scheme], host=host, port=port, accept_any=accept_any)
 
 
 def _parse_serial(url: str, spec: str) -> TransportUrl:
@@ -203,17 +236,22 @@ def _parse_serial(url: str, spec: str) -> TransportUrl:
     return TransportUrl(url=url, kind="serial", device=device, baud=baud)
 
 
-def open_transport(url: str) -> Transport:
+def open_transport(url: str, *, peer_filter: PeerFilter | None = None) -> Transport:
     """Open the transport a URL names (see the module docstring).
 
-    Raises :class:`LinkConfigError` for a malformed URL and :class:`LinkOpenError` (a subclass)
-    when the resource cannot be opened; both name the URL.
+    ``peer_filter`` applies to ``udpin`` (see :class:`UdpInTransport`); other kinds have a fixed
+    peer and ignore it.  Raises :class:`LinkConfigError` for a malformed URL and
+    :class:`LinkOpenError` (a subclass) when the resource cannot be opened; both name the URL.
     """
     spec = parse_transport_url(url)
     if spec.kind == "udpin":
-        return UdpInTransport(spec.host, spec.port, url=url)
+        return UdpInTransport(spec.host, spec.port, url=url, peer_filter=peer_filter)
     if spec.kind == "udpout":
-        return UdpOutTransport(spec.host, spec.port, url=url)
+        return UdpOutTransport(spec.host, spec.port, url=url, accept_any=spec.accept_any)
+    if spec.kind == "tcpin":
+        return TcpServerTransport(spec.host, spec.port, url=url)
+    if spec.kind == "tcp":
+        return TcpClientTransport(spec.host, spec.port, url=url)
     return SerialTransport(spec.device, spec.baud, url=url)
 
 
@@ -246,6 +284,7 @@ class _UdpTransport(_TransportBase):
         self._sock.setblocking(False)
         self._peer: tuple[str, int] | None = None
         self._closed = False
+        self._connected = False
         self.send_errors = 0
         self.dropped_no_peer = 0
 
@@ -261,7 +300,10 @@ class _UdpTransport(_TransportBase):
             self.dropped_no_peer += 1
             return
         try:
-            self._sock.sendto(frame, self._peer)
+            if self._connected:
+                self._sock.send(frame)
+            else:
+                self._sock.sendto(frame, self._peer)
         except OSError as exc:  # no route, buffer full, ICMP error reported late
             self.send_errors += 1
             log.debug("%s: sendto %s failed: %s", self.url, self._peer, exc)
@@ -277,13 +319,15 @@ class _UdpTransport(_TransportBase):
                 break
             except ConnectionRefusedError:  # ICMP port unreachable from an earlier send
                 continue
-            self._on_datagram(addr)
+            if not self._accept(addr, data):
+                continue
             if data:
                 frames.append(data)
         return frames
 
-    def _on_datagram(self, addr: tuple[str, int]) -> None:
-        pass
+    def _accept(self, addr: tuple[str, int], data: bytes) -> bool:
+        """Whether a datagram from ``addr`` is handed on (and what it does to the peer)."""
+        return True
 
     def fileno(self) -> int | None:
         return None if self._closed else self._sock.fileno()
@@ -295,12 +339,20 @@ class _UdpTransport(_TransportBase):
 
 
 class UdpInTransport(_UdpTransport):
-    """Bound UDP socket; replies go to the sender of the most recent datagram."""
+    """Bound UDP socket; replies go to the sender of the most recent datagram.
 
-    def __init__(self, host: str, port: int, url: str | None = None) -> None:
+    With a ``peer_filter``, the reply address moves only to the source of a datagram the filter
+    accepts (an authenticated frame); datagrams it refuses are still handed on, for the
+    receiver's own checks to count and drop, but they never redirect the replies
+    (``unauthenticated_datagrams`` counts them)."""
+
+    def __init__(self, host: str, port: int, url: str | None = None,
+                 peer_filter: PeerFilter | None = None) -> None:
         url = url or f"udpin:{host}:{port}"
         addr = _resolve(url, host, port)
         super().__init__(url)
+        self.peer_filter = peer_filter
+        self.unauthenticated_datagrams = 0
         try:
             self._sock.bind(addr)
         except OSError as exc:
@@ -313,23 +365,52 @@ class UdpInTransport(_UdpTransport):
         """Who sent the last datagram (where replies go), or None before the first."""
         return self._peer
 
-    def _on_datagram(self, addr: tuple[str, int]) -> None:
-        self._peer = addr
+    def _accept(self, addr: tuple[str, int], data: bytes) -> bool:
+        if addr != self._peer:
+            if self.peer_filter is not None and not self.peer_filter(data):
+                self.unauthenticated_datagrams += 1
+                return True
+            self._peer = addr
+        return True
 
 
 class UdpOutTransport(_UdpTransport):
-    """UDP socket sending to a fixed address, receiving replies on its ephemeral port."""
+    """UDP socket sending to a fixed address, receiving replies on its ephemeral port.
 
-    def __init__(self, host: str, port: int, url: str | None = None) -> None:
+    Connected to the target (see the module docstring): bound to the routing interface's
+    address, and only the target's datagrams arrive; ``accept_any`` binds the same address
+    but takes datagrams from anyone (``foreign_datagrams`` counts the ones dropped otherwise,
+    which the kernel filters for a connected socket)."""
+
+    def __init__(self, host: str, port: int, url: str | None = None,
+                 accept_any: bool = False) -> None:
         url = url or f"udpout:{host}:{port}"
         addr = _resolve(url, host, port)
         super().__init__(url)
         self._peer = addr
+        self.accept_any = accept_any
         try:
-            self._sock.bind(("0.0.0.0", 0))
-        except OSError as exc:  # pragma: no cover - ephemeral bind does not fail in practice
+            local = _route_address(addr)
+            if accept_any:
+                self._sock.bind((local, 0))
+            else:
+                self._sock.bind((local, 0))
+                self._sock.connect(addr)
+                self._connected = True
+        except OSError as exc:
             self._sock.close()
-            raise LinkOpenError(f"transport URL {url!r}: cannot bind: {exc}", url=url) from None
+            raise LinkOpenError(f"transport URL {url!r}: cannot bind or connect: "
+                                f"{exc.strerror or exc}", url=url) from None
+
+
+def _route_address(target: tuple[str, int]) -> str:
+    """The local address of the interface that routes to ``target`` (no datagram is sent)."""
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        probe.connect(target)
+        return probe.getsockname()[0]
+    finally:
+        probe.close()
 
 
 class SerialTransport(_TransportBase):
@@ -406,6 +487,204 @@ class SerialTransport(_TransportBase):
         if self._fd is not None:
             os.close(self._fd)
             self._fd = None
+
+
+#: bytes queued for a slow TCP peer before whole frames are dropped
+_TCP_MAX_PENDING_BYTES = 1 << 20
+_TCP_CONNECT_TIMEOUT_S = 2.0
+
+
+class _TcpStream:
+    """One TCP connection: a non-blocking socket, its frame splitter and its unsent bytes."""
+
+    def __init__(self, sock: socket.socket, addr) -> None:
+        sock.setblocking(False)
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        self.sock, self.addr = sock, addr
+        self.splitter = _StreamSplitter()
+        self.pending = bytearray()
+        self.dropped_frames = 0
+        self.open = True
+
+    def send(self, frame: bytes) -> None:
+        if not self.open:
+            return
+        if len(self.pending) + len(frame) > _TCP_MAX_PENDING_BYTES:
+            self.dropped_frames += 1  # a peer that does not read: drop, never block the loop
+            return
+        self.pending += frame
+        self.flush()
+
+    def flush(self) -> None:
+        while self.pending and self.open:
+            try:
+                n = self.sock.send(self.pending)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                self.open = False
+                return
+            del self.pending[:n]
+
+    def receive(self) -> list[bytes]:
+        chunks: list[bytes] = []
+        while self.open:
+            try:
+                data = self.sock.recv(_SERIAL_READ_BYTES)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                self.open = False
+                break
+            if not data:  # orderly close by the peer
+                self.open = False
+                break
+            chunks.append(data)
+        return self.splitter.feed(b"".join(chunks)) if chunks else []
+
+    def close(self) -> None:
+        self.open = False
+        self.sock.close()
+
+
+class TcpServerTransport(_TransportBase):
+    """``tcpin:HOST:PORT``: a listening socket; every connected client gets every frame sent.
+
+    ``fileno()`` is an epoll descriptor over the listener and the clients, so one ``select``
+    wakes on a new client or on data from any of them."""
+
+    def __init__(self, host: str, port: int, url: str | None = None) -> None:
+        self.url = url or f"tcpin:{host}:{port}"
+        addr = _resolve(self.url, host, port)
+        self._listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self._listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            self._listener.bind(addr)
+            self._listener.listen(8)
+        except OSError as exc:
+            self._listener.close()
+            raise LinkOpenError(f"transport URL {self.url!r}: cannot listen: "
+                                f"{exc.strerror or exc}", url=self.url) from None
+        self._listener.setblocking(False)
+        self._poll = select.epoll()
+        self._poll.register(self._listener.fileno(), select.EPOLLIN)
+        self._clients: list[_TcpStream] = []
+        self._closed = False
+        self.dropped_no_peer = 0
+        self.clients_accepted = 0
+
+    @property
+    def local_address(self) -> tuple[str, int]:
+        return self._listener.getsockname()
+
+    @property
+    def client_count(self) -> int:
+        return sum(1 for c in self._clients if c.open)
+
+    def _accept(self) -> None:
+        while True:
+            try:
+                sock, addr = self._listener.accept()
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError as exc:
+                log.debug("%s: accept failed: %s", self.url, exc)
+                return
+            client = _TcpStream(sock, addr)
+            self._clients.append(client)
+            self._poll.register(sock.fileno(), select.EPOLLIN)
+            self.clients_accepted += 1
+            log.info("%s: client %s:%s connected", self.url, *addr)
+
+    def _reap(self) -> None:
+        for c in [c for c in self._clients if not c.open]:
+            with contextlib.suppress(OSError, ValueError):
+                self._poll.unregister(c.sock.fileno())
+            c.close()
+            self._clients.remove(c)
+            log.info("%s: client %s:%s disconnected", self.url, *c.addr)
+
+    def send(self, frame: bytes) -> None:
+        if self._closed:
+            raise LinkClosedError(f"{self.url}: send on a closed transport")
+        if not self._clients:
+            self.dropped_no_peer += 1
+            return
+        for c in self._clients:
+            c.send(frame)
+        self._reap()
+
+    def receive(self) -> list[bytes]:
+        if self._closed:
+            return []
+        self._poll.poll(0)  # drain the epoll readiness so select() on it re-arms
+        self._accept()
+        frames: list[bytes] = []
+        for c in self._clients:
+            c.flush()
+            frames += c.receive()
+        self._reap()
+        return frames
+
+    def fileno(self) -> int | None:
+        return None if self._closed else self._poll.fileno()
+
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            for c in self._clients:
+                c.close()
+            self._clients.clear()
+            self._listener.close()
+            self._poll.close()
+
+
+class TcpClientTransport(_TransportBase):
+    """``tcp:HOST:PORT``: one connection to a TCP server (no reconnect: a closed connection
+    receives nothing and drops what is sent, counted in ``dropped_closed``)."""
+
+    def __init__(self, host: str, port: int, url: str | None = None) -> None:
+        self.url = url or f"tcp:{host}:{port}"
+        addr = _resolve(self.url, host, port)
+        try:
+            sock = socket.create_connection(addr, timeout=_TCP_CONNECT_TIMEOUT_S)
+        except OSError as exc:
+            raise LinkOpenError(f"transport URL {self.url!r}: cannot connect: "
+                                f"{exc.strerror or exc}", url=self.url) from None
+        self._stream = _TcpStream(sock, addr)
+        self._closed = False
+        self.dropped_closed = 0
+
+    @property
+    def connected(self) -> bool:
+        return self._stream.open
+
+    @property
+    def local_address(self) -> tuple[str, int]:
+        return self._stream.sock.getsockname()
+
+    def send(self, frame: bytes) -> None:
+        if self._closed:
+            raise LinkClosedError(f"{self.url}: send on a closed transport")
+        if not self._stream.open:
+            self.dropped_closed += 1
+            return
+        self._stream.send(frame)
+
+    def receive(self) -> list[bytes]:
+        if self._closed:
+            return []
+        self._stream.flush()
+        return self._stream.receive()
+
+    def fileno(self) -> int | None:
+        return None if self._closed or not self._stream.open else self._stream.sock.fileno()
+
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            self._stream.close()
+
 
 
 class InProcessTransport(_TransportBase):

@@ -67,7 +67,10 @@ def test_that_serial_urls_parse(url, device, baud):
 
 @pytest.mark.parametrize(("url", "why"), [
     ("", "empty"),
-    ("tcp:127.0.0.1:5760", "unknown scheme"),
+    ("ftp:127.0.0.1:5760", "unknown scheme"),
+    ("udpin:127.0.0.1:5760?accept=any", "only udpout takes"),
+    ("udpout:127.0.0.1:5760?x=1", "unknown option"),
+    ("tcp:127.0.0.1:0", "out of range"),
     ("udpin:127.0.0.1", "missing port"),
     ("udpin::14550", "missing host"),
     ("udpout:127.0.0.1:abc", "not an integer"),
