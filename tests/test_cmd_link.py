@@ -32,7 +32,7 @@ def test_that_a_bad_profile_name_exits_2_with_one_line(capsys):
 
 @pytest.mark.parametrize(("args", "what"), [
     (["--vehicle", "udpin:127.0.0.1", "--gcs", "udpout:127.0.0.1:14550"], "udpin:127.0.0.1"),
-    (["--vehicle", "udpin:127.0.0.1:0", "--gcs", "tcp:1.2.3.4:5"], "tcp:1.2.3.4:5"),
+    (["--vehicle", "udpin:127.0.0.1:0", "--gcs", "ftp:127.0.0.1:5"], "ftp:127.0.0.1:5"),
     (["--profile", "ideal", "--outage-at", "3", "--vehicle", "udpin:127.0.0.1:0",
       "--gcs", "udpout:127.0.0.1:14550"], "no outages"),
 ])

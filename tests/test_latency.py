@@ -192,7 +192,7 @@ def test_that_command_to_effect_exceeds_the_round_trip_on_the_default_link(capsy
     (["--rate-hz", "0", "--timesync-only"], "--rate-hz"),
     (["--latency-ms", "-1"], "--latency-ms"),
     (["--timeout-s", "0"], "--timeout-s"),
-    (["--connect", "tcp:1.2.3.4:5"], "tcp:1.2.3.4:5"),
+    (["--connect", "ftp:127.0.0.1:5"], "ftp:127.0.0.1:5"),
 ])
 def test_that_bad_latency_arguments_exit_2_with_one_line(capsys, args, what):
     rc = main(["latency", *args])
