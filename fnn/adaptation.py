@@ -34,6 +34,7 @@ import numpy as np
 from numba import njit
 
 from fnn.fuzzy_infer import FuzzyAdjuster
+from fnn.loops import LOOPS
 
 
 @njit(cache=True)
@@ -46,7 +47,7 @@ def _mu(x, t, j):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _update_kernel(dt, e, e_dot, k, te, td, singletons, mask, weights,
+def update_kernel(dt, e, e_dot, k, te, td, singletons, mask, weights,
                    last_adjustment):  # pragma: no cover - compiled
     """Compiled ``FuzzyAdaptation.update``: ``FuzzyAdjuster.sugeno`` (product t-norm, rule
     r = j * 7 + i for e_dot term j, e term i) and the update law, loop by loop.  ``k``: error
@@ -103,8 +104,6 @@ class AdaptationConfig:
         kw = {k: d[k] for k in ("gamma_1_s", "leak_1_s", "w_min", "w_max", "error_gain") if k in d}
         kw = {k: float(v) for k, v in kw.items()}
         if "loops" in d:
-            from fnn.hierarchy import LOOPS
-
             names = list(d["loops"])
             bad = [n for n in names if n not in LOOPS]
             if bad:
@@ -149,11 +148,18 @@ class FuzzyAdaptation:
         n = len(e)
         w = self.weights[:n].copy()
         adj = np.empty(n)
-        _update_kernel(float(dt_s), e, np.ascontiguousarray(e_dot_norm, dtype=np.float64),
-                       self._k, self._te, self._td, self._singletons, self.mask, w, adj)
+        update_kernel(float(dt_s), e, np.ascontiguousarray(e_dot_norm, dtype=np.float64),
+                      self._k, self._te, self._td, self._singletons, self.mask, w, adj)
         self.weights[:n] = w
         self.last_adjustment[:n] = adj
         return self.weights
+
+    def kernel_args(self) -> tuple:
+        """The arguments of :func:`update_kernel` after ``(dt, e, e_dot)``, for compiled
+        callers (``fnn.hierarchy._fused_step``): constants, term sets, singletons, mask, then
+        the weights and last adjustments, which the kernel updates in place."""
+        return (self._k, self._te, self._td, self._singletons, self.mask, self.weights,
+                self.last_adjustment)
 
     def update_numpy(self, dt_s: float, e_norm, e_dot_norm) -> np.ndarray:
         """The update law in numpy on ``FuzzyAdjuster.sugeno`` (the reference of ``update``)."""

@@ -43,7 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sitl_plant.params import VehicleParams, load_vehicle
+from core.vehicle import VehicleParams, load_vehicle
 
 log = logging.getLogger(__name__)
 

@@ -1,36 +1,13 @@
-"""The ground station's controller interface: the PID baseline and the fuzzy-neural controller
-both sit behind it.
-
-A controller turns a state estimate (NED / FRD, from telemetry) and a position target into a
-command for the vehicle: four motor voltages (``np.ndarray`` of shape (4,), motors 1 front,
-2 left, 3 rear, 4 right; sent as actuator commands) or an ``AttitudeTarget`` (sent as
-SET_ATTITUDE_TARGET, tracked by the vehicle's on-board attitude loops).
+"""The ground station's controller interface, now :class:`core.protocols.Controller` (the PID
+baseline and the fuzzy-neural controller both implement it); re-exported here with the modes.
 """
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
-
-import numpy as np
-
-from sitl_plant.control_types import AttitudeTarget, PositionTarget, StateEstimate
-
-Command = np.ndarray | AttitudeTarget
+from core.modes import ControlMode
+from core.protocols import Command, Controller
 
 #: the ground controller's output modes
-MODES = ("offboard-motors", "offboard-attitude")
+MODES = tuple(ControlMode)
 
-
-@runtime_checkable
-class Controller(Protocol):
-    """What the ground station flies with."""
-
-    name: str
-
-    def reset(self) -> None:
-        """Forget integrators, filters and timing (before a new flight)."""
-        ...
-
-    def update(self, t_s: float, estimate: StateEstimate, target: PositionTarget) -> Command:
-        """One control step at time ``t_s`` (s, the controller's clock)."""
-        ...
+__all__ = ["MODES", "Command", "ControlMode", "Controller"]

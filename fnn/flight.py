@@ -20,12 +20,13 @@ from pathlib import Path
 
 import numpy as np
 
+from core.errors import BadInput
+from core.estimate import StateEstimate
+from core.modes import ControllerName, ControlMode
+from core.setpoints import AttitudeTarget, MotorTarget, PositionTarget, Target
+from core.vehicle import VehicleParams
 from fnn.adaptation import AdaptationConfig, FuzzyAdaptation
 from fnn.hierarchy import (
-    GROUPS,
-    LOOPS,
-    ONBOARD_GROUP,
-    ONBOARD_LOOPS,
     REPO_ROOT,
     AnfisGroup,
     FnnHierarchy,
@@ -34,8 +35,7 @@ from fnn.hierarchy import (
     NetworkBank,
     load_config,
 )
-from sitl_plant.control_types import AttitudeTarget, MotorTarget, PositionTarget, StateEstimate
-from sitl_plant.params import VehicleParams
+from fnn.loops import GROUPS, LOOPS, ONBOARD_GROUP, ONBOARD_LOOPS
 
 log = logging.getLogger(__name__)
 
@@ -44,7 +44,7 @@ WEIGHTS_FORMAT = "fnn-gcs/fnn-hierarchy-v1"
 ADAPTED_KEY = "adapt__integral_weights"
 
 
-class WeightsFileError(ValueError):
+class WeightsFileError(BadInput):
     """A controller weights file is missing, of another format or inconsistent."""
 
 
@@ -109,33 +109,36 @@ def _save(groups: dict[str, AnfisGroup], path: Path, adapted: np.ndarray | None)
 class FnnFlightController(FnnHierarchy):
     """``FnnHierarchy`` on trained networks, with ``save_adapted``."""
 
-    def __init__(self, groups, config: HierarchyConfig, params: VehicleParams, mode: str,
-                 yaw_sign: float, motor_lag: bool, adapter, name: str) -> None:
+    def __init__(self, groups, config: HierarchyConfig, params: VehicleParams,
+                 mode: ControlMode | str, adapter: FuzzyAdaptation | None, name: str) -> None:
         self.groups = groups
-        super().__init__(NetworkBank(groups), config, params, mode, yaw_sign, motor_lag,
-                         adapter, name)
+        super().__init__(NetworkBank(groups), config, params, mode, adapter, name)
 
     def save_adapted(self, path: str | Path) -> Path:
         """Write the networks with the present integral input weights (npz)."""
         return _save(self.groups, Path(path), self.integral_weights.copy())
 
 
-def make_fnn_controller(model, params: VehicleParams, mode: str = "offboard-motors",
+def make_fnn_controller(model, params: VehicleParams,
+                        mode: ControlMode | str = ControlMode.OFFBOARD_MOTORS,
                         adapt: bool = True, weights_file: str | Path | None = None,
                         config: HierarchyConfig | None = None) -> FnnFlightController:
-    """The ground station's fuzzy-neural controller (``fnn.controller.Controller``)."""
+    """The ground station's fuzzy-neural controller (``core.protocols.Controller``), for
+    ``params`` as flown in ``model`` (``VehicleParams.for_plant``; ``model=None``: ``params``
+    as they are)."""
+    if model is not None:
+        params = params.for_plant(model)
     cfg = config if config is not None else load_config()
     groups, adapted = load_weights(weights_file if weights_file is not None else DEFAULT_WEIGHTS)
     adapter = None
     if adapt:
         try:
-            acfg = AdaptationConfig.from_dict(cfg.adaptation)
+            acfg = AdaptationConfig.from_dict(cfg.adaptation)  # checked again: a dict
         except (TypeError, ValueError) as exc:
             raise WeightsFileError(f"adaptation config: {exc}") from None
         adapter = FuzzyAdaptation(acfg, len(LOOPS), initial=adapted)
-    ctrl = FnnFlightController(groups, cfg, params, mode, yaw_sign=float(model.yaw_sign),
-                               motor_lag=model.name == "full", adapter=adapter,
-                               name="fnn" if adapt else "fnn-static")
+    ctrl = FnnFlightController(groups, cfg, params, mode, adapter=adapter,
+                               name=ControllerName.FNN if adapt else ControllerName.FNN_STATIC)
     if not adapt and adapted is not None:
         # a static flight from an adapted file flies with the adapted weights, frozen
         ctrl.base_integral_weights = np.clip(adapted, 0.0, None)
@@ -144,19 +147,22 @@ def make_fnn_controller(model, params: VehicleParams, mode: str = "offboard-moto
 
 
 class FnnOnboard:
-    """The fuzzy-neural attitude controller on board the SITL vehicle (``OnboardController``,
-    called at >= 250 Hz): an ``AttitudeTarget`` goes through the on-board roll / pitch / yaw
-    networks (group ``onboard_rotation``, trained on the config's ``onboard:`` teacher: a loop
-    for the vehicle's rate, three times as fast as the ground's, which is sized for 50 Hz across
-    the link) and the mixer (throttle from the target's collective); a ``PositionTarget`` runs
-    the whole hierarchy with those attitude networks; a ``MotorTarget`` passes through
-    (clipped).  Rotor speeds are measured on board, so the lead uses them.  A weights file
-    without the on-board group (written before it existed) is refused: retrain."""
+    """The fuzzy-neural attitude controller on board the SITL vehicle
+    (``core.protocols.OnboardController``, called at >= 250 Hz).
+
+    An ``AttitudeTarget`` goes through the on-board roll / pitch / yaw networks (group
+    ``onboard_rotation``, trained on the config's ``onboard:`` teacher: a loop for the
+    vehicle's rate, three times as fast as the ground's, which is sized for 50 Hz across the
+    link) and the mixer (throttle from the target's collective); a ``PositionTarget`` runs the
+    whole hierarchy with those attitude networks; a ``MotorTarget`` passes through (clipped).
+    Rotor speeds are measured on board, so the lead uses them.  A weights file without the
+    on-board group (written before it existed) is refused: retrain."""
 
     name = "fnn-onboard"
 
     def __init__(self, model, params: VehicleParams, weights_file: str | Path | None = None,
                  config: HierarchyConfig | None = None) -> None:
+        """``params`` as flown in ``model`` (``VehicleParams.for_plant``; None: as they are)."""
         cfg = config if config is not None else load_config()
         path = weights_file if weights_file is not None else DEFAULT_WEIGHTS
         groups, _ = load_weights(path)
@@ -168,21 +174,19 @@ class FnnOnboard:
         except HierarchyConfigError as exc:
             raise WeightsFileError(str(exc)) from None
         onboard = dict(groups, rotation=groups[ONBOARD_GROUP])
+        if model is not None:
+            params = params.for_plant(model)
         self.params = params
-        self.hierarchy = FnnHierarchy(NetworkBank(onboard), cfg, params, "offboard-motors",
-                                      yaw_sign=float(model.yaw_sign),
-                                      motor_lag=model.name == "full", name=self.name)
+        self.hierarchy = FnnHierarchy(NetworkBank(onboard), cfg, params,
+                                      ControlMode.OFFBOARD_MOTORS, name=self.name)
 
     def reset(self) -> None:
         self.hierarchy.reset()
 
-    def update(self, t_s: float, estimate: StateEstimate, target) -> np.ndarray:
+    def update(self, t_s: float, estimate: StateEstimate, target: Target) -> np.ndarray:
         h = self.hierarchy
         if isinstance(target, MotorTarget):
-            dt = h._dt(t_s)
-            v = np.clip(np.asarray(target.volts, float), 0.0, h.mixer.max_volts_v)
-            h.lead.observe(dt, v)
-            return v
+            return h.motor_passthrough(t_s, target.volts)
         if isinstance(target, AttitudeTarget):
             return h.attitude_step(t_s, estimate, target)
         if isinstance(target, PositionTarget):

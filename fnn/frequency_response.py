@@ -16,9 +16,11 @@ import math
 
 import numpy as np
 
+from core.estimate import StateEstimate
+from core.modes import ControlMode, PlantModel
+from core.rotations import euler_to_quat
+from core.setpoints import AttitudeTarget
 from fnn.mixer import thrust_norm_from_newtons
-from fnn.train import euler_to_quat_batch
-from sitl_plant.control_types import AttitudeTarget, StateEstimate
 from sitl_plant.plant import Plant
 
 RATE_HZ = 250
@@ -35,7 +37,7 @@ def pitch_response(ctl, w_rad_s: float, model, params,
     n = int(t_end * RATE_HZ)
     ts = np.arange(n) / RATE_HZ
     ref = amp_rad * np.sin(w_rad_s * ts)
-    quats = euler_to_quat_batch(np.zeros(n), ref, np.zeros(n))
+    quats = euler_to_quat(np.stack([np.zeros(n), ref, np.zeros(n)], axis=-1))
     out = np.empty(n)
     substeps = round(1.0 / (RATE_HZ * plant.dt_s))
     for k in range(n):
@@ -55,21 +57,21 @@ def pitch_response(ctl, w_rad_s: float, model, params,
 
 
 def main(freqs_rad_s=(1.0, 3.0, 6.0, 12.0, 16.0, 24.0)) -> str:
+    from core.vehicle import load_vehicle
     from fnn.flight import DEFAULT_WEIGHTS, FnnOnboard, load_weights
     from fnn.hierarchy import FnnHierarchy, NetworkBank, load_config
     from fnn.pid import OnboardPid
-    from sitl_plant.params import load_vehicle
     from sitl_plant.plant import make_model
 
-    model, params = make_model("full"), load_vehicle()
+    model, params = make_model(PlantModel.FULL), load_vehicle()
     # the ground's attitude networks and rate-50 teacher on board (what FnnOnboard ran before it
     # had networks of its own): the ground config at the vehicle's rate
     ground = FnnOnboard(model, params)
     cfg = load_config()
     cfg = dataclasses.replace(cfg, rate_hz=cfg.onboard_rate_hz)
-    ground.hierarchy = FnnHierarchy(NetworkBank(load_weights(DEFAULT_WEIGHTS)[0]), cfg, params,
-                                    "offboard-motors", yaw_sign=float(model.yaw_sign),
-                                    motor_lag=True, name="fnn-onboard-ground-networks")
+    ground.hierarchy = FnnHierarchy(NetworkBank(load_weights(DEFAULT_WEIGHTS)[0]), cfg,
+                                    params.for_plant(model), ControlMode.OFFBOARD_MOTORS,
+                                    name="fnn-onboard-ground-networks")
     ctls = {"on-board PID": OnboardPid.for_model(model, params),
             "FNN, ground networks on board (before)": ground,
             "FNN, on-board networks": FnnOnboard(model, params)}

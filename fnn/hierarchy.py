@@ -29,34 +29,54 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Annotated, Literal
 
 import numpy as np
 from numba import njit
+from pydantic import BaseModel, ConfigDict, Field
 
-from fnn.adaptation import _update_kernel
-from fnn.configfile import read_yaml
-from fnn.mixer import Mixer, MotorLead, max_collective_thrust_n, thrust_norm_from_newtons
-from fnn.pid import attitude_error_frd
-from sitl_plant.control_types import AttitudeTarget, PositionTarget, StateEstimate
-from sitl_plant.params import VehicleParams
+from core.config import NonNegativeFloat as NonNeg
+from core.config import PositiveFloat as Pos
+from core.config import read_yaml, validate
+from core.errors import BadInput
+from core.estimate import StateEstimate
+from core.modes import ControllerName, ControlMode
+from core.rotations import (
+    attitude_error_nb,
+    attitude_error_scalar,
+    thrust_attitude_nb,
+    thrust_attitude_scalar,
+)
+from core.setpoints import AttitudeTarget, PositionTarget
+from core.vehicle import VehicleParams
+from fnn.adaptation import FuzzyAdaptation, update_kernel
+from fnn.loops import (
+    ATTITUDE_LOOPS,
+    GROUPS,
+    LOOPS,
+    ONBOARD_GROUP,
+    ONBOARD_LOOPS,
+    POSITION_LOOPS,
+)
+from fnn.mixer import (
+    Mixer,
+    MotorLead,
+    max_collective_thrust_n,
+    thrust_newtons_from_norm,
+    thrust_norm_from_newtons,
+)
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_CONFIG = REPO_ROOT / "configs" / "fnn" / "controller.yaml"
 
-#: sub-controller names, in the order of every array in this module
-POSITION_LOOPS = ("north", "east", "down")
-ATTITUDE_LOOPS = ("throttle", "roll", "pitch", "yaw")
-LOOPS = POSITION_LOOPS + ATTITUDE_LOOPS
-#: the networks are evaluated in three batched groups (slices of LOOPS)
-GROUPS = {"position": slice(0, 3), "throttle": slice(3, 4), "rotation": slice(4, 7)}
-#: the attitude networks of the on-board loop (``fnn.flight.FnnOnboard``, 250 Hz, no link in
-#: its loop): roll, pitch and yaw again, trained on the ``onboard`` teacher of the config
-ONBOARD_LOOPS = ("roll", "pitch", "yaw")
-ONBOARD_GROUP = "onboard_rotation"
+__all__ = ["ATTITUDE_LOOPS", "GROUPS", "LOOPS", "ONBOARD_GROUP", "ONBOARD_LOOPS",
+           "POSITION_LOOPS", "AnfisGroup", "FnnHierarchy", "HierarchyConfig",
+           "HierarchyConfigError", "LawBank", "LoopSpec", "NetworkBank", "TeacherLaws",
+           "config_from_dict", "load_config", "teacher_output"]
 
 
-class HierarchyConfigError(ValueError):
-    """``configs/fnn/controller.yaml`` is invalid (the message names the field)."""
+class HierarchyConfigError(BadInput):
+    """``configs/fnn/controller.yaml`` is invalid (the message names the file, line, field)."""
 
 
 @dataclass(frozen=True)
@@ -64,16 +84,18 @@ class LoopSpec:
     """One sub-controller: teacher gains on (e, ė, ∫e), its output limit, input scales (the
     ranges the networks' terms are spread over) and the integrator's clamp."""
 
-    kp: float
-    kd: float
-    ki: float
-    out_max: float
-    e_scale: float
-    e_dot_scale: float
-    i_scale: float
-    i_max: float
+    __pydantic_config__ = ConfigDict(extra="forbid")
+
+    kp: NonNeg
+    kd: NonNeg
+    ki: NonNeg
+    out_max: Pos
+    e_scale: Pos
+    e_dot_scale: Pos
+    i_scale: Pos
+    i_max: NonNeg
     #: errors beyond this are not integrated (transients are the proportional term's job)
-    i_error_max: float
+    i_error_max: NonNeg
 
 
 @dataclass(frozen=True)
@@ -118,95 +140,98 @@ class HierarchyConfig:
                        motor_tau_c_s=self.motor_tau_c_s if tau is None else tau)
 
 
-def _positive(v, name: str, allow_zero: bool = True) -> float:
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        raise HierarchyConfigError(f"{name} must be a number, got {v!r}") from None
-    if not math.isfinite(x) or x < 0 or (x == 0 and not allow_zero):
-        raise HierarchyConfigError(f"{name} must be finite and {'>=' if allow_zero else '>'} 0")
-    return x
+# ---- the file's schema (``core.config``: errors name file:line: field) ------------------------
+_FORBID = ConfigDict(extra="forbid")
 
 
-def _loop_spec(d, where: str) -> LoopSpec:
-    if not isinstance(d, dict):
-        raise HierarchyConfigError(f"{where} must be a mapping")
-    fields = list(LoopSpec.__dataclass_fields__)
-    unknown = [k for k in d if k not in fields]
-    if unknown:
-        raise HierarchyConfigError(f"{where}.{unknown[0]}: unknown field")
-    kw = {}
-    for f in fields:
-        if f not in d:
-            raise HierarchyConfigError(f"{where}.{f} is missing")
-        strict = f in ("out_max", "e_scale", "e_dot_scale", "i_scale")
-        kw[f] = _positive(d[f], f"{where}.{f}", allow_zero=not strict)
-    return LoopSpec(**kw)
+class _GroundLoops(BaseModel):
+    model_config = _FORBID
+
+    north: LoopSpec
+    east: LoopSpec
+    down: LoopSpec
+    throttle: LoopSpec
+    roll: LoopSpec
+    pitch: LoopSpec
+    yaw: LoopSpec
 
 
-def _onboard_section(d, source: str) -> tuple[float, dict[str, LoopSpec], float | None]:
-    if d is None:
-        return 250.0, {}, None
-    if not isinstance(d, dict):
-        raise HierarchyConfigError(f"{source}: onboard must be a mapping")
-    unknown = [k for k in d if k not in ("rate_hz", "loops", "motor_tau_c_s")]
-    if unknown:
-        raise HierarchyConfigError(f"{source}: onboard.{unknown[0]}: unknown field")
-    rate = _positive(d.get("rate_hz", 250.0), f"{source}: onboard.rate_hz", allow_zero=False)
-    tau = (None if d.get("motor_tau_c_s") is None else
-           _positive(d["motor_tau_c_s"], f"{source}: onboard.motor_tau_c_s", allow_zero=False))
-    loops_data = d.get("loops")
-    if not isinstance(loops_data, dict):
-        raise HierarchyConfigError(f"{source}: onboard.loops must be a mapping of "
-                                   f"{', '.join(ONBOARD_LOOPS)}")
-    extra = [k for k in loops_data if k not in ONBOARD_LOOPS]
-    if extra:
-        raise HierarchyConfigError(f"{source}: onboard.loops.{extra[0]}: not an on-board "
-                                   f"loop (choose {', '.join(ONBOARD_LOOPS)})")
-    missing = [n for n in ONBOARD_LOOPS if n not in loops_data]
-    if missing:
-        raise HierarchyConfigError(f"{source}: onboard.loops.{missing[0]} is missing")
-    return rate, {n: _loop_spec(loops_data[n], f"{source}: onboard.loops.{n}")
-                  for n in ONBOARD_LOOPS}, tau
+class _OnboardLoops(BaseModel):
+    model_config = _FORBID
+
+    roll: LoopSpec
+    pitch: LoopSpec
+    yaw: LoopSpec
 
 
-def config_from_dict(data: dict, source: str = "<dict>") -> HierarchyConfig:
-    if not isinstance(data, dict):
-        raise HierarchyConfigError(f"{source}: must be a mapping")
-    loops_data = data.get("loops")
-    if not isinstance(loops_data, dict):
-        raise HierarchyConfigError(f"{source}: loops must be a mapping of sub-controllers")
-    missing = [n for n in LOOPS if n not in loops_data]
-    if missing:
-        raise HierarchyConfigError(f"{source}: loops.{missing[0]} is missing")
-    loops = {name: _loop_spec(loops_data[name], f"{source}: loops.{name}") for name in LOOPS}
-    top = {}
-    for f in ("rate_hz", "max_tilt_deg", "max_speed_mps", "max_position_error_m",
-              "motor_tau_c_s", "drag_feedforward", "rate_derivative_filter_s",
-              "integral_accel_gate_mps2", "integral_gate_decay_s",
-              "min_thrust_fraction_of_weight",
-              "max_thrust_fraction_of_max"):
-        if f in data:
-            top[f] = _positive(data[f], f"{source}: {f}", allow_zero=f in (
-                "drag_feedforward", "rate_derivative_filter_s", "integral_accel_gate_mps2",
-                "integral_gate_decay_s", "min_thrust_fraction_of_weight"))
-    known = set(top) | {"loops", "training", "adaptation", "onboard"}
-    unknown = [k for k in data if k not in known and k not in HierarchyConfig.__dataclass_fields__]
-    if unknown:
-        raise HierarchyConfigError(f"{source}: unknown field {unknown[0]}")
-    if top.get("max_tilt_deg", 28.0) >= 89:
-        raise HierarchyConfigError(f"{source}: max_tilt_deg must be < 89")
-    onboard_rate, onboard_loops, onboard_tau = _onboard_section(data.get("onboard"), source)
-    return HierarchyConfig(loops=loops, training=dict(data.get("training") or {}),
-                           adaptation=dict(data.get("adaptation") or {}),
-                           onboard_rate_hz=onboard_rate, onboard_loops=onboard_loops,
-                           onboard_motor_tau_c_s=onboard_tau, **top)
+class _OnboardSection(BaseModel):
+    model_config = _FORBID
+
+    rate_hz: Pos = 250.0
+    loops: _OnboardLoops
+    motor_tau_c_s: Pos | None = None
+
+
+class _AdaptationSection(BaseModel):
+    """``fnn.adaptation.AdaptationConfig``'s fields (checked again by it)."""
+
+    model_config = _FORBID
+
+    gamma_1_s: NonNeg | None = None
+    leak_1_s: NonNeg | None = None
+    w_min: Pos | None = None
+    w_max: Pos | None = None
+    error_gain: Pos | None = None
+    loops: list[Literal[LOOPS]] | None = None  # type: ignore[valid-type]
+
+
+class ControllerFile(BaseModel):
+    """The schema of ``configs/fnn/controller.yaml``."""
+
+    model_config = _FORBID
+
+    loops: _GroundLoops
+    rate_hz: Pos = 50.0
+    max_tilt_deg: Annotated[float, Field(gt=0, lt=89, allow_inf_nan=False, strict=True)] = 28.0
+    max_speed_mps: Pos = 18.0
+    max_position_error_m: Pos = 3.0
+    motor_tau_c_s: Pos = 0.04
+    drag_feedforward: NonNeg = 1.0
+    rate_derivative_filter_s: NonNeg = 0.02
+    integral_accel_gate_mps2: NonNeg = 0.0
+    integral_gate_decay_s: NonNeg = 1.0
+    min_thrust_fraction_of_weight: NonNeg = 0.2
+    max_thrust_fraction_of_max: Pos = 0.9
+    training: dict | None = None
+    adaptation: _AdaptationSection | None = None
+    onboard: _OnboardSection | None = None
+
+    def to_config(self) -> HierarchyConfig:
+        top = {k: getattr(self, k) for k in self.model_fields_set
+               if k not in ("loops", "training", "adaptation", "onboard")}
+        ob = self.onboard
+        adaptation = {} if self.adaptation is None else \
+            self.adaptation.model_dump(exclude_none=True)
+        return HierarchyConfig(
+            loops={n: getattr(self.loops, n) for n in LOOPS},
+            training=dict(self.training or {}), adaptation=adaptation,
+            onboard_rate_hz=250.0 if ob is None else ob.rate_hz,
+            onboard_loops={} if ob is None else {n: getattr(ob.loops, n)
+                                                 for n in ONBOARD_LOOPS},
+            onboard_motor_tau_c_s=None if ob is None else ob.motor_tau_c_s, **top)
+
+
+def config_from_dict(data: dict, source: str = "<dict>", lines=None) -> HierarchyConfig:
+    """Validate a mapping (the YAML document) into a :class:`HierarchyConfig`."""
+    return validate(ControllerFile, data, source, lines, HierarchyConfigError,
+                    "FNN controller config").to_config()
 
 
 def load_config(path: str | Path | None = None) -> HierarchyConfig:
-    p = Path(path) if path is not None else DEFAULT_CONFIG
-    data = read_yaml(p, HierarchyConfigError, "FNN controller config")
-    return config_from_dict(data, str(p))
+    """Load the FNN controller config (default ``configs/fnn/controller.yaml``)."""
+    data, lines, source = read_yaml(path if path is not None else DEFAULT_CONFIG,
+                                    HierarchyConfigError, "FNN controller config")
+    return config_from_dict(data, source, lines)
 
 
 # ---- the laws ------------------------------------------------------------------------------------
@@ -403,34 +428,6 @@ def _floats(v) -> list[float]:
     return v.tolist() if isinstance(v, np.ndarray) else [float(x) for x in v]
 
 
-def _thrust_attitude(fx: float, fy: float, fz: float, yaw: float) -> tuple[float, ...]:
-    """``fnn.pid.attitude_from_thrust_vector`` in scalars (quaternion wxyz as a tuple)."""
-    n = max(math.sqrt(fx * fx + fy * fy + fz * fz), 1e-9)
-    b0, b1, b2 = -fx / n, -fy / n, -fz / n
-    c, s = math.cos(yaw), math.sin(yaw)
-    roll = math.asin(min(max(s * b0 - c * b1, -1.0), 1.0))
-    pitch = math.atan2(c * b0 + s * b1, b2)
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
-
-
-def _attitude_error(q, qd) -> tuple[float, float, float]:
-    """``fnn.pid.attitude_error_frd`` in scalars: 2 x the vector part of q^-1 q_d (short way)."""
-    aw, ax, ay, az = q
-    bw, bx, by, bz = qd
-    ax, ay, az = -ax, -ay, -az
-    w = aw * bw - ax * bx - ay * by - az * bz
-    k = 2.0 if w >= 0 else -2.0
-    return (k * (aw * bx + ax * bw + ay * bz - az * by),
-            k * (aw * by - ax * bz + ay * bw + az * bx),
-            k * (aw * bz + ax * by - ay * bx + az * bw))
-
-
-_thrust_attitude_nb = njit(cache=True)(_thrust_attitude)
-_attitude_error_nb = njit(cache=True)(_attitude_error)
 
 #: ``_fused_step``'s input vector: position 3, velocity 3, reference velocity 3, has-position,
 #: reference position 3, has-acceleration, reference acceleration 3, yaw, quaternion 4, rates 3
@@ -521,7 +518,7 @@ def _fused_step(dt, s, c, st, integral, weights, saturated, i_err_max, i_max,
     saturated[1] = sat_h
     saturated[3] = f_up_c != f_up
     q = (s[18], s[19], s[20], s[21])
-    qd = _thrust_attitude_nb(fx, fy, -f_up_c, s[17])
+    qd = thrust_attitude_nb(fx, fy, -f_up_c, s[17])
     r22 = 1.0 - 2.0 * (q[1] ** 2 + q[2] ** 2)
     thrust_n = min(f_up_c / max(r22, 0.5), c[9])
     li[:3] = x_pos
@@ -532,7 +529,7 @@ def _fused_step(dt, s, c, st, integral, weights, saturated, i_err_max, i_max,
         out[4] = _ST_ATTITUDE
         out[6], out[7], out[8], out[9] = qd[0], qd[1], qd[2], qd[3]
     else:
-        ea = _attitude_error_nb(q, qd)
+        ea = attitude_error_nb(q, qd)
         w0, w1, w2 = s[22], s[23], s[24]
         err[0], err[1], err[2] = ea[0], ea[1], ea[2]
         gate[:] = 1.0
@@ -585,7 +582,7 @@ def _fused_step(dt, s, c, st, integral, weights, saturated, i_err_max, i_max,
             e_dot[i] = li[i, 1] / e_dot_scale[i]
         adj = np.empty(na)
         w = ad_w[:na].copy()
-        _update_kernel(dt, e, e_dot, ad_k, ad_te, ad_td, ad_single, ad_mask, w, adj)
+        update_kernel(dt, e, e_dot, ad_k, ad_te, ad_td, ad_single, ad_mask, w, adj)
         ad_w[:na] = w
         ad_last[:na] = adj
         weights[:na] = ad_w[:na]
@@ -594,24 +591,29 @@ def _fused_step(dt, s, c, st, integral, weights, saturated, i_err_max, i_max,
 class FnnHierarchy:
     """Position controller over the four-part attitude controller (``fnn.controller.Controller``).
 
-    ``mode="offboard-motors"`` returns four volts; ``"offboard-attitude"`` runs the position part
+    ``ControlMode.OFFBOARD_MOTORS`` returns four volts; ``OFFBOARD_ATTITUDE`` runs the position part
     and throttle on the ground and returns an ``AttitudeTarget`` (the vehicle's on-board loops
     track it).  ``adapter`` (``fnn.adaptation.FuzzyAdaptation`` or None) updates
     ``integral_weights`` (the integral input nodes' weights) every step from each loop's
     normalised (e, ė)."""
 
     def __init__(self, laws: LawBank, config: HierarchyConfig, params: VehicleParams,
-                 mode: str = "offboard-motors", yaw_sign: float = 1.0, motor_lag: bool = True,
-                 adapter=None, name: str = "fnn") -> None:
+                 mode: ControlMode | str = ControlMode.OFFBOARD_MOTORS,
+                 adapter: FuzzyAdaptation | None = None,
+                 name: str = ControllerName.FNN) -> None:
         self.laws = laws
         self.config = config
         self.params = params
-        self.mode = mode
+        try:
+            self.mode = ControlMode(mode)
+        except ValueError:
+            raise HierarchyConfigError(f"unknown mode {mode!r}", "mode") from None
         self.name = name
         self.adapter = adapter
-        self.mixer = Mixer(params=params, yaw_sign=yaw_sign)
+        self.mixer = Mixer(params=params)
+        # the motor-lag lead only where thrust lags the voltage (``VehicleParams.for_plant``)
         self.lead = MotorLead(params, config.motor_tau_c_s, self.mixer.max_volts_v,
-                              enabled=motor_lag)
+                              enabled=params.has_motor_lag)
         self.inertia = np.array([params.inertia_xx_kg_m2, params.inertia_yy_kg_m2,
                                  params.inertia_zz_kg_m2])
         sp = [config.loops[n] for n in LOOPS]
@@ -645,7 +647,7 @@ class FnnHierarchy:
         #: networks and the seed's static thrust law; ``update_reference`` is the Python path
         #: (set False to fly on it)
         self.fast_path = isinstance(laws, NetworkBank) and self._seed_static
-        self._fast_attitude = mode == "offboard-attitude"
+        self._fast_attitude = self.mode == ControlMode.OFFBOARD_ATTITUDE
         if isinstance(laws, NetworkBank):
             self._fast_nets = tuple(laws.groups[g]._c_args for g in GROUPS)
         self._fast_consts = np.array([
@@ -728,11 +730,7 @@ class FnnHierarchy:
         if not self._fast_attitude and not self._seeded:
             self._seed_lead(estimate.motor_speed_rad_s)
         ad = self.adapter
-        if ad is None:
-            ad_args = self._no_adapter
-        else:
-            ad_args = (True, ad._k, ad._te, ad._td, ad._singletons, ad.mask, ad.weights,
-                       ad.last_adjustment)
+        ad_args = self._no_adapter if ad is None else (True, *ad.kernel_args())
         out = self._fast_out
         gp, gt, gr = self._fast_nets
         _fused_step(dt, s, self._fast_consts, self._fast_state, self.integral,
@@ -828,18 +826,18 @@ class FnnHierarchy:
         sat[0] = sat[1] = sat_h
         sat[3] = f_up_c != f_up
         q = _floats(estimate.quaternion)
-        q_des_t = _thrust_attitude(fx, fy, -f_up_c, float(target.yaw_rad))
+        q_des_t = thrust_attitude_scalar(fx, fy, -f_up_c, float(target.yaw_rad))
         # collective: the vertical component divided by the present tilt's cosine
         r22 = 1.0 - 2.0 * (q[1] ** 2 + q[2] ** 2)
         thrust_n = min(f_up_c / max(r22, 0.5), self._max_thrust_n)
         li, lo = self.last_inputs, self.last_outputs
         li[:3] = x_pos
         li[3] = x_thr
-        if self.mode == "offboard-attitude":
+        if self.mode == ControlMode.OFFBOARD_ATTITUDE:
             self._adapt(dt)
             return AttitudeTarget(quaternion=np.array(q_des_t),
                                   thrust_norm=thrust_norm_from_newtons(thrust_n, p))
-        err_att = _attitude_error(q, q_des_t)
+        err_att = attitude_error_scalar(q, q_des_t)
         rates = _floats(estimate.rates_frd_rad_s)
         self._integrate(slice(4, 7), np.array(err_att), dt)
         i_r, i_p, i_y = self.integral[4:].tolist()
@@ -854,16 +852,23 @@ class FnnHierarchy:
         self._adapt(dt)
         return volts
 
+    def motor_passthrough(self, t_s: float, volts) -> np.ndarray:
+        """Four voltages passed through (clipped to the supply), the lead's model kept in
+        step with them (a ``MotorTarget`` on board)."""
+        dt = self._dt(t_s)
+        v = np.clip(np.asarray(volts, float), 0.0, self.mixer.max_volts_v)
+        self.lead.observe(dt, v)
+        return v
+
     def attitude_step(self, t_s: float, estimate: StateEstimate, target: AttitudeTarget,
                       measured_speed: bool = True) -> np.ndarray:
         """The attitude part alone (on board): roll / pitch / yaw networks on the error to
         ``target.quaternion``, collective from ``target.thrust_norm``, mixer, lead."""
-        from fnn.mixer import thrust_newtons_from_norm
-
         dt = self._dt(t_s)
         p = self.params
         q = np.asarray(estimate.quaternion, float)
-        err_att = attitude_error_frd(q, np.asarray(target.quaternion, float))
+        err_att = np.array(attitude_error_scalar(
+            q.tolist(), np.asarray(target.quaternion, float).tolist()))
         rates = np.asarray(estimate.rates_frd_rad_s, float)
         self._integrate(slice(4, 7), err_att, dt)
         x_rot = np.empty((3, 3))
@@ -933,7 +938,7 @@ class FnnHierarchy:
         if self.adapter is None:
             return
         x = self.last_inputs
-        n = 3 if self.mode == "offboard-attitude" else len(LOOPS)
+        n = 3 if self.mode == ControlMode.OFFBOARD_ATTITUDE else len(LOOPS)
         e = x[:n, 0] / self._e_scale[:n]
         e_dot = x[:n, 1] / self._e_dot_scale[:n]
         self.integral_weights[:n] = self.adapter.update(dt, e, e_dot)[:n]

@@ -34,9 +34,11 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from fnn.hierarchy import GROUPS, LOOPS, ONBOARD_GROUP, AnfisGroup, HierarchyConfig
+from core.modes import ControlMode
+from core.vehicle import VehicleParams
+from fnn.hierarchy import AnfisGroup, HierarchyConfig
+from fnn.loops import GROUPS, LOOPS, ONBOARD_GROUP
 from fnn.pid import _W
-from sitl_plant.params import VehicleParams
 
 #: central-difference step, in units of each input's scale (the networks are smooth)
 _STEP = 1e-4
@@ -82,16 +84,16 @@ def fnn_loop_open_responses(mode: str, gains: Mapping[str, np.ndarray], config: 
     ``onboard_attitude`` for ``offboard-attitude``.  ``predict``: the ground estimator's forward
     prediction, the position (not the velocity) propagated by the round trip with the delayed
     velocity: the position error's terms (``k_p``, ``k_i``) gain the lead ``1 + s delay_s``."""
-    if mode not in ("offboard-motors", "offboard-attitude"):
+    if mode not in tuple(ControlMode):
         raise ValueError(f"unknown mode {mode!r}")
     s = 1j * w
     g = params.gravity_mps2
     # the lead's closed-loop thrust lag: the ground's in offboard-motors, the vehicle's on board
-    tau = config.motor_tau_c_s if mode == "offboard-motors" \
+    tau = config.motor_tau_c_s if mode == ControlMode.OFFBOARD_MOTORS \
         else config.onboard_config().motor_tau_c_s
     lag = 1.0 / (tau * s + 1.0) if motor_lag else np.ones_like(s)
     d_ground = np.exp(-s * (delay_s + 0.5 / config.rate_hz))
-    if mode == "offboard-motors":
+    if mode == ControlMode.OFFBOARD_MOTORS:
         att_gains, d_att, d_outer = gains["roll"], d_ground, np.ones_like(s)
         d_vert = d_ground
     else:
@@ -113,22 +115,22 @@ def fnn_loop_open_responses(mode: str, gains: Mapping[str, np.ndarray], config: 
     l_vv = _pid(gains["throttle"], s, config.rate_derivative_filter_s) * lag * d_vert / s
     t_vv = l_vv / (1.0 + l_vv)
     l_pv = position_law(gains["down"]) * t_vv / s
-    out = {"attitude" if mode == "offboard-motors" else "onboard_attitude": l_att,
+    out = {"attitude" if mode == ControlMode.OFFBOARD_MOTORS else "onboard_attitude": l_att,
            "position_horizontal": l_ph, "velocity_vertical": l_vv, "position_vertical": l_pv}
     return out
 
 
 def margins_report(weights_file=None) -> str:
     """A text table of every loop's margins in both modes at zero link delay."""
+    from core.vehicle import load_vehicle
     from fnn.flight import DEFAULT_WEIGHTS, load_weights
     from fnn.hierarchy import load_config
     from fnn.pid import _margins
-    from sitl_plant.params import load_vehicle
 
     gains = hierarchy_gains(load_weights(weights_file or DEFAULT_WEIGHTS)[0])
     cfg, params = load_config(), load_vehicle()
     lines = []
-    for mode in ("offboard-motors", "offboard-attitude"):
+    for mode in ControlMode:
         lines.append(f"{mode} (no link delay)")
         lines.append(f"  {'loop':22s} {'w_c rad/s':>10s} {'PM deg':>8s} {'GM dB':>8s} "
                      f"{'DM ms':>8s}")

@@ -42,7 +42,7 @@ from functools import cached_property
 
 import numpy as np
 
-from sitl_plant.params import VehicleParams
+from core.vehicle import VehicleParams
 
 
 def _clip(a, lo, hi):
@@ -110,12 +110,16 @@ class Mixer:
     """Collective thrust + FRD torques <-> four rotor thrusts <-> four steady voltages."""
 
     params: VehicleParams
-    yaw_sign: float = 1.0
 
     @classmethod
     def for_model(cls, model, params: VehicleParams) -> Mixer:
-        """A mixer with the yaw sign of ``model`` (``sitl_plant.plant.make_model(name)``)."""
-        return cls(params=params, yaw_sign=float(model.yaw_sign))
+        """A mixer for ``params`` as flown in ``model`` (``VehicleParams.for_plant``)."""
+        return cls(params=params.for_plant(model))
+
+    @property
+    def yaw_sign(self) -> float:
+        """The plant's yaw sign (``VehicleParams.yaw_sign``)."""
+        return self.params.yaw_sign
 
     # ---- constants ---------------------------------------------------------------------------
     @cached_property

@@ -2,13 +2,13 @@
 
 Each stage is a small class that can be used alone, so the same code flies three ways:
 
-* ``OnboardPid`` -- the SITL vehicle's own loops (``sitl_plant.control_types.OnboardController``,
+* ``OnboardPid`` -- the SITL vehicle's own loops (``core.protocols.OnboardController``,
   called at >= 250 Hz): a ``PositionTarget`` runs the whole cascade, an ``AttitudeTarget`` the
   attitude -> rate -> mixer part, a ``MotorTarget`` passes its voltages through (clipped).
-* ``PidController(mode="offboard-motors")`` -- the ground station's cascade at 50 Hz across the
-  link, sending four voltages.
-* ``PidController(mode="offboard-attitude")`` -- the ground runs position -> velocity and sends
-  an ``AttitudeTarget``; the vehicle's ``OnboardPid`` tracks it.
+* ``PidController(mode=ControlMode.OFFBOARD_MOTORS)`` -- the ground station's cascade at
+  50 Hz across the link, sending four voltages.
+* ``PidController(mode=ControlMode.OFFBOARD_ATTITUDE)`` -- the ground runs position
+  -> velocity and sends an ``AttitudeTarget``; the vehicle's ``OnboardPid`` tracks it.
 
 Saturations of the seed: speed demand <= 18 m/s (horizontal), tilt (so roll and pitch) demand
 <= 28 deg, rotor speed <= 380 rad/s (no voltage above the one whose steady speed is 380 rad/s).
@@ -22,18 +22,25 @@ each loop's crossover, phase margin, gain margin and delay margin from the linea
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
-import types
-import typing
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from pydantic import ConfigDict, StrictBool
 
-from fnn.configfile import read_yaml
-from fnn.controller import MODES, Command
+from core.config import NonNegativeFloat as NonNeg
+from core.config import PositiveFloat as Pos
+from core.config import line_of
+from core.errors import BadInput
+from core.estimate import StateEstimate
+from core.modes import ControllerName, ControlMode, choices
+from core.protocols import Command
+from core.rotations import attitude_error_scalar, thrust_attitude_scalar
+from core.rotations import tilt_rad as tilt_rad
+from core.setpoints import AttitudeTarget, MotorTarget, PositionTarget, Target
+from core.vehicle import VehicleParams
 from fnn.mixer import (
     Mixer,
     MotorLead,
@@ -42,14 +49,6 @@ from fnn.mixer import (
     thrust_newtons_from_norm,
     thrust_norm_from_newtons,
 )
-from sitl_plant.control_types import (
-    AttitudeTarget,
-    MotorTarget,
-    PositionTarget,
-    StateEstimate,
-    Target,
-)
-from sitl_plant.params import VehicleParams
 
 log = logging.getLogger(__name__)
 
@@ -57,53 +56,60 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_PID_CONFIG = REPO_ROOT / "configs" / "controllers" / "pid.yaml"
 
 
-class PidConfigError(ValueError):
+class PidConfigError(BadInput):
     """A PID gains file is invalid.  ``field`` names the offending entry (dotted path)."""
-
-    def __init__(self, message: str, field: str | None = None) -> None:
-        super().__init__(message)
-        self.field = field
 
 
 # ---- gains --------------------------------------------------------------------------------------
+# The gains are frozen dataclasses whose field types carry their constraints (``Pos``: a
+# finite number > 0, ``NonNeg``: >= 0); ``core.config`` validates the file into them.
+_STRICT = ConfigDict(extra="forbid")
+
+
 @dataclass(frozen=True)
 class PositionGains:
     """Position error (m) -> velocity demand (m/s)."""
 
-    kp_horizontal_1_s: float
-    kp_vertical_1_s: float
-    max_horizontal_speed_mps: float = 18.0
-    max_climb_mps: float = 3.0
-    max_descent_mps: float = 2.0
+    __pydantic_config__ = _STRICT
+
+    kp_horizontal_1_s: Pos
+    kp_vertical_1_s: Pos
+    max_horizontal_speed_mps: Pos = 18.0
+    max_climb_mps: Pos = 3.0
+    max_descent_mps: Pos = 2.0
 
 
 @dataclass(frozen=True)
 class VelocityGains:
     """Velocity error (m/s) -> acceleration demand (m/s^2) -> tilt and collective thrust."""
 
-    kp_horizontal_1_s: float
-    ki_horizontal_1_s2: float
-    kp_vertical_1_s: float
-    ki_vertical_1_s2: float
-    max_integral_horizontal_mps2: float = 3.0
-    max_integral_vertical_mps2: float = 4.0
+    __pydantic_config__ = _STRICT
+
+    kp_horizontal_1_s: Pos
+    ki_horizontal_1_s2: NonNeg
+    kp_vertical_1_s: Pos
+    ki_vertical_1_s2: NonNeg
+    max_integral_horizontal_mps2: Pos = 3.0
+    max_integral_vertical_mps2: Pos = 4.0
     # errors beyond these are not integrated (transients are the proportional term's job)
-    max_integrated_error_horizontal_mps: float = 0.5
-    max_integrated_error_vertical_mps: float = 0.5
-    max_tilt_deg: float = 28.0
-    drag_feedforward: float = 1.0  # fraction of the modelled body drag fed forward (0: none)
-    min_thrust_fraction_of_weight: float = 0.2
-    max_thrust_fraction_of_max: float = 0.9
+    max_integrated_error_horizontal_mps: Pos = 0.5
+    max_integrated_error_vertical_mps: Pos = 0.5
+    max_tilt_deg: Pos = 28.0
+    drag_feedforward: NonNeg = 1.0  # fraction of the modelled body drag fed forward (0: none)
+    min_thrust_fraction_of_weight: NonNeg = 0.2
+    max_thrust_fraction_of_max: Pos = 0.9
 
 
 @dataclass(frozen=True)
 class AttitudeGains:
     """Attitude error (rad) -> body rate demand (rad/s)."""
 
-    kp_roll_pitch_1_s: float
-    kp_yaw_1_s: float
-    max_rate_roll_pitch_deg_s: float = 220.0
-    max_rate_yaw_deg_s: float = 90.0
+    __pydantic_config__ = _STRICT
+
+    kp_roll_pitch_1_s: Pos
+    kp_yaw_1_s: Pos
+    max_rate_roll_pitch_deg_s: Pos = 220.0
+    max_rate_yaw_deg_s: Pos = 90.0
 
 
 @dataclass(frozen=True)
@@ -112,30 +118,36 @@ class RateGains:
 
     ``kd_*`` multiplies the filtered measured angular acceleration (derivative on measurement)."""
 
-    kp_roll_pitch_1_s: float
-    ki_roll_pitch_1_s2: float
-    kd_roll_pitch: float
-    kp_yaw_1_s: float
-    ki_yaw_1_s2: float
-    kd_yaw: float
-    max_integral_rad_s2: float = 20.0
-    derivative_cutoff_hz: float = 20.0
+    __pydantic_config__ = _STRICT
+
+    kp_roll_pitch_1_s: Pos
+    ki_roll_pitch_1_s2: NonNeg
+    kd_roll_pitch: NonNeg
+    kp_yaw_1_s: Pos
+    ki_yaw_1_s2: NonNeg
+    kd_yaw: NonNeg
+    max_integral_rad_s2: Pos = 20.0
+    derivative_cutoff_hz: Pos = 20.0
 
 
 @dataclass(frozen=True)
 class MotorGains:
     """The motor-lag lead (``fnn.mixer.MotorLead``)."""
 
-    lag_compensation: bool
-    closed_loop_time_constant_s: float
-    use_measured_speed: bool = True
+    __pydantic_config__ = _STRICT
+
+    lag_compensation: StrictBool
+    closed_loop_time_constant_s: Pos
+    use_measured_speed: StrictBool = True
 
 
 @dataclass(frozen=True)
 class CascadeGains:
     """One cascade: its rate and its stages (inner stages absent for a position-only cascade)."""
 
-    rate_hz: float
+    __pydantic_config__ = _STRICT
+
+    rate_hz: Pos
     position: PositionGains
     velocity: VelocityGains
     attitude: AttitudeGains | None = None
@@ -147,125 +159,61 @@ class CascadeGains:
 class PidConfig:
     """``configs/controllers/pid.yaml``: the on-board loops and the two ground cascades."""
 
+    __pydantic_config__ = _STRICT
+
     onboard: CascadeGains
     offboard_motors: CascadeGains
     offboard_attitude: CascadeGains
 
 
-_STRICTLY_POSITIVE_PREFIXES = ("kp_", "max_", "rate_hz", "derivative_cutoff", "closed_loop")
-
-
-def _build(cls, data, path: str, source: str):
-    if not isinstance(data, dict):
-        raise PidConfigError(f"{source}: {path or 'file'} must be a mapping", path or None)
-    hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = [k for k in data if k not in fields]
-    if unknown:
-        name = f"{path}.{unknown[0]}" if path else str(unknown[0])
-        raise PidConfigError(f"{source}: unknown field {name!r}", name)
-    kwargs = {}
-    for name, f in fields.items():
-        dotted = f"{path}.{name}" if path else name
-        if name not in data:
-            if f.default is dataclasses.MISSING:
-                raise PidConfigError(f"{source}: missing field {dotted!r}", dotted)
-            continue
-        value = data[name]
-        hint = hints[name]
-        args = typing.get_args(hint)
-        optional = isinstance(hint, types.UnionType) and type(None) in args
-        inner = next((a for a in args if a is not type(None)), hint) if optional else hint
-        if value is None and optional:
-            kwargs[name] = None
-        elif dataclasses.is_dataclass(inner):
-            kwargs[name] = _build(inner, value, dotted, source)
-        elif inner is bool:
-            if not isinstance(value, bool):
-                raise PidConfigError(f"{source}: {dotted} must be true or false", dotted)
-            kwargs[name] = value
-        else:
-            if isinstance(value, bool):
-                raise PidConfigError(f"{source}: {dotted} must be a number, got {value!r}", dotted)
-            try:
-                number = float(value)
-            except (TypeError, ValueError):
-                raise PidConfigError(
-                    f"{source}: {dotted} must be a number, got {value!r}", dotted
-                ) from None
-            if not math.isfinite(number) or number < 0:
-                raise PidConfigError(f"{source}: {dotted} must be finite and >= 0", dotted)
-            if number == 0 and name.startswith(_STRICTLY_POSITIVE_PREFIXES):
-                raise PidConfigError(f"{source}: {dotted} must be > 0", dotted)
-            kwargs[name] = number
-    return cls(**kwargs)
-
-
-def pid_config_from_dict(data: dict, source: str = "<dict>") -> PidConfig:
-    """Validate a mapping into ``PidConfig``; errors name the field by its dotted path."""
-    cfg = _build(PidConfig, data, "", source)
+def _check_config(cfg: PidConfig, source: str, lines=None) -> PidConfig:
+    """What the field types cannot say: the full cascades have their inner stages, tilt < 90."""
+    lines = lines or {}
     for section in ("onboard", "offboard_motors"):
         cascade = getattr(cfg, section)
         for stage in ("attitude", "rate", "motor"):
             if getattr(cascade, stage) is None:
-                raise PidConfigError(
-                    f"{source}: missing field '{section}.{stage}'", f"{section}.{stage}"
-                )
-    if cfg.onboard.velocity.max_tilt_deg >= 90 or cfg.offboard_motors.velocity.max_tilt_deg >= 90:
-        raise PidConfigError(f"{source}: max_tilt_deg must be < 90", "velocity.max_tilt_deg")
+                raise PidConfigError.at(source, f"{section}.{stage}", "required field missing",
+                                        line_of((section,), lines))
+    for section in ("onboard", "offboard_motors", "offboard_attitude"):
+        if getattr(cfg, section).velocity.max_tilt_deg >= 90:
+            loc = (section, "velocity", "max_tilt_deg")
+            raise PidConfigError.at(source, ".".join(loc), "must be < 90", line_of(loc, lines))
     return cfg
 
 
+def pid_config_from_dict(data: dict, source: str = "<dict>") -> PidConfig:
+    """Validate a mapping into ``PidConfig``; errors name the field by its dotted path."""
+    from core.config import validate
+
+    return _check_config(validate(PidConfig, data, source, None, PidConfigError,
+                                  "PID gains file"), source)
+
+
 def load_pid_config(path: str | Path | None = None) -> PidConfig:
-    """Load the PID gains (default ``configs/controllers/pid.yaml``)."""
-    p = Path(path) if path is not None else DEFAULT_PID_CONFIG
-    data = read_yaml(p, lambda msg: PidConfigError(msg, "pid_config"), "PID gains file")
-    return pid_config_from_dict(data, source=str(p))
+    """Load the PID gains (default ``configs/controllers/pid.yaml``); a bad file raises
+    ``PidConfigError`` naming ``file:line: field: problem``."""
+    from core.config import read_yaml, validate
+
+    data, lines, source = read_yaml(path if path is not None else DEFAULT_PID_CONFIG,
+                                    PidConfigError, "PID gains file")
+    cfg = validate(PidConfig, data, source, lines, PidConfigError, "PID gains file")
+    return _check_config(cfg, source, lines)
 
 
 # ---- helpers ------------------------------------------------------------------------------------
 def attitude_from_thrust_vector(thrust_ned_n: np.ndarray, yaw_rad: float) -> np.ndarray:
     """Quaternion (body FRD -> NED) whose body -z axis is along ``thrust_ned_n``, heading
-    ``yaw_rad`` (Z-Y-X Euler: the body z axis is R e3 = (c psi s th c ph + s psi s ph,
-    s psi s th c ph - c psi s ph, c th c ph))."""
+    ``yaw_rad`` (``core.rotations.thrust_attitude_scalar``)."""
     fx, fy, fz = (float(v) for v in thrust_ned_n)
-    n = max(math.sqrt(fx * fx + fy * fy + fz * fz), 1e-9)
-    b3 = (-fx / n, -fy / n, -fz / n)
-    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
-    x = c * b3[0] + s * b3[1]  # sin(th) cos(ph)
-    y = -s * b3[0] + c * b3[1]  # -sin(ph)
-    roll = math.asin(min(max(-y, -1.0), 1.0))
-    pitch = math.atan2(x, b3[2])
-    return _euler_to_quat(roll, pitch, yaw_rad)
-
-
-def _euler_to_quat(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """Scalar ``links.frames.euler_to_quat`` (Z-Y-X, scalar first, body -> earth)."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
+    return np.array(thrust_attitude_scalar(fx, fy, fz, float(yaw_rad)))
 
 
 def attitude_error_frd(quaternion, quaternion_demand) -> np.ndarray:
     """Rotation vector (small-angle, 2 x the vector part of q^-1 q_d, shortest way) taking the
-    present attitude to the demanded one, in body FRD."""
-    aw, ax, ay, az = (float(v) for v in quaternion)
-    bw, bx, by, bz = (float(v) for v in quaternion_demand)
-    ax, ay, az = -ax, -ay, -az  # conjugate of the present attitude
-    w = aw * bw - ax * bx - ay * by - az * bz
-    x = aw * bx + ax * bw + ay * bz - az * by
-    y = aw * by - ax * bz + ay * bw + az * bx
-    z = aw * bz + ax * by - ay * bx + az * bw
-    k = 2.0 if w >= 0 else -2.0
-    return np.array([k * x, k * y, k * z])
-
-
-def tilt_rad(quaternion: np.ndarray) -> float:
-    """Angle between the body z axis and the vertical."""
-    q = np.asarray(quaternion, dtype=float)
-    return math.acos(min(max(1.0 - 2.0 * (q[1] ** 2 + q[2] ** 2), -1.0), 1.0))
+    present attitude to the demanded one, in body FRD (``core.rotations.attitude_error``)."""
+    return np.array(attitude_error_scalar([float(v) for v in quaternion],
+                                          [float(v) for v in quaternion_demand]))
 
 
 def _clip_norm(v: np.ndarray, limit: float) -> tuple[np.ndarray, bool]:
@@ -448,17 +396,16 @@ class _Clocked:
 class _InnerCascade:
     """attitude -> rate -> mixer -> motor lead, shared by the on-board and ground cascades."""
 
-    def __init__(self, gains: CascadeGains, params: VehicleParams, yaw_sign: float,
-                 motor_lag: bool) -> None:
+    def __init__(self, gains: CascadeGains, params: VehicleParams) -> None:
         assert gains.attitude is not None and gains.rate is not None and gains.motor is not None
         self.params = params
         self.attitude = AttitudeLoop(gains.attitude)
         self.rate = RateLoop(gains.rate, params)
-        self.mixer = Mixer(params=params, yaw_sign=yaw_sign)
+        self.mixer = Mixer(params=params)
         m = gains.motor
         self.use_measured_speed = m.use_measured_speed
         self.lead = MotorLead(params, m.closed_loop_time_constant_s, self.mixer.max_volts_v,
-                              enabled=m.lag_compensation and motor_lag)
+                              enabled=m.lag_compensation and params.has_motor_lag)
         self._saturated = np.zeros(3, dtype=bool)
         self._seeded = False
         self.last_rate_demand = np.zeros(3)
@@ -493,27 +440,26 @@ class _InnerCascade:
 
 
 class OnboardPid:
-    """The vehicle's on-board loops (implements ``OnboardController``)."""
+    """The vehicle's on-board loops (implements ``core.protocols.OnboardController``)."""
 
     name = "pid-onboard"
 
-    def __init__(self, params: VehicleParams, config: PidConfig | None = None,
-                 yaw_sign: float = 1.0, motor_lag: bool = True) -> None:
+    def __init__(self, params: VehicleParams, config: PidConfig | None = None) -> None:
         self.config = config if config is not None else load_pid_config()
         g = self.config.onboard
         self.params = params
         self.clock = _Clocked(g.rate_hz)
         self.position = PositionLoop(g.position)
         self.velocity = VelocityLoop(g.velocity, params)
-        self.inner = _InnerCascade(g, params, yaw_sign, motor_lag)
+        self.inner = _InnerCascade(g, params)
         self.last_velocity_demand = np.zeros(3)
         self.last_attitude_demand = AttitudeTarget()
 
     @classmethod
     def for_model(cls, model, params: VehicleParams, config: PidConfig | None = None):
-        """Yaw sign from the model; the motor-lag lead only where thrust lags (the full model:
-        the thesis model's thrust follows V^2 instantly)."""
-        return cls(params, config, yaw_sign=float(model.yaw_sign), motor_lag=model.name == "full")
+        """``params`` as flown in ``model`` (``VehicleParams.for_plant``: its yaw sign, and the
+        motor-lag lead only where thrust lags -- the thesis model's follows V^2 instantly)."""
+        return cls(params.for_plant(model), config)
 
     def reset(self) -> None:
         self.clock.reset()
@@ -541,38 +487,41 @@ class OnboardPid:
 
 
 class PidController:
-    """The ground station's PID baseline (``fnn.controller.Controller``).
+    """The ground station's PID baseline (``core.protocols.Controller``).
 
-    ``mode="offboard-motors"``: the whole cascade (``config.offboard_motors``) -> four volts.
-    ``mode="offboard-attitude"``: position -> velocity (``config.offboard_attitude``) -> an
+    ``ControlMode.OFFBOARD_MOTORS``: the whole cascade (``config.offboard_motors``) -> four
+    volts.  ``ControlMode.OFFBOARD_ATTITUDE``: position -> velocity
+    (``config.offboard_attitude``) -> an
     ``AttitudeTarget`` for the vehicle's on-board loops."""
 
-    name = "pid"
+    name = ControllerName.PID
 
-    def __init__(self, params: VehicleParams, mode: str = "offboard-motors",
-                 config: PidConfig | None = None, yaw_sign: float = 1.0,
-                 motor_lag: bool = True) -> None:
-        if mode not in MODES:
-            raise PidConfigError(f"unknown mode {mode!r}: choose one of {', '.join(MODES)}",
-                                 "mode")
-        self.mode = mode
+    def __init__(self, params: VehicleParams,
+                 mode: ControlMode | str = ControlMode.OFFBOARD_MOTORS,
+                 config: PidConfig | None = None) -> None:
+        try:
+            self.mode = ControlMode(mode)
+        except ValueError:
+            raise PidConfigError(f"unknown mode {mode!r}: choose one of {choices(ControlMode)}",
+                                 "mode") from None
         self.config = config if config is not None else load_pid_config()
-        g = self.config.offboard_motors if mode == "offboard-motors" else \
+        g = self.config.offboard_motors if self.mode == ControlMode.OFFBOARD_MOTORS else \
             self.config.offboard_attitude
         self.gains = g
         self.params = params
         self.clock = _Clocked(g.rate_hz)
         self.position = PositionLoop(g.position)
         self.velocity = VelocityLoop(g.velocity, params)
-        self.inner = _InnerCascade(g, params, yaw_sign, motor_lag) if g.attitude else None
+        self.inner = _InnerCascade(g, params) if g.attitude else None
         self.last_velocity_demand = np.zeros(3)
         self.last_attitude_demand = AttitudeTarget()
 
     @classmethod
-    def for_model(cls, model, params: VehicleParams, mode: str = "offboard-motors",
+    def for_model(cls, model, params: VehicleParams,
+                  mode: ControlMode | str = ControlMode.OFFBOARD_MOTORS,
                   config: PidConfig | None = None) -> PidController:
-        return cls(params, mode, config, yaw_sign=float(model.yaw_sign),
-                   motor_lag=model.name == "full")
+        """``params`` as flown in ``model`` (``VehicleParams.for_plant``)."""
+        return cls(params.for_plant(model), mode, config)
 
     def reset(self) -> None:
         self.clock.reset()
@@ -591,7 +540,7 @@ class PidController:
             thrust_norm=thrust_norm_from_newtons(demand.thrust_n, self.params),
         )
         self.last_attitude_demand = att
-        if self.mode == "offboard-attitude":
+        if self.mode == ControlMode.OFFBOARD_ATTITUDE:
             return att
         return self.inner.update(dt, estimate, demand.quaternion, demand.thrust_n)
 
@@ -737,6 +686,6 @@ def margins_report(config: PidConfig, params: VehicleParams, link_delay_s: float
 
 
 if __name__ == "__main__":  # pragma: no cover - a design aid
-    from sitl_plant.params import load_vehicle
+    from core.vehicle import load_vehicle
 
     print(margins_report(load_pid_config(), load_vehicle()))

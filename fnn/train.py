@@ -34,19 +34,16 @@ from pathlib import Path
 
 import numpy as np
 
+from core.rotations import attitude_error, euler_to_quat
+from core.vehicle import VehicleParams, load_vehicle
 from fnn.hierarchy import (
-    ATTITUDE_LOOPS,
-    GROUPS,
-    LOOPS,
-    ONBOARD_GROUP,
-    ONBOARD_LOOPS,
     AnfisGroup,
     HierarchyConfig,
     LoopSpec,
     load_config,
     teacher_output,
 )
-from sitl_plant.params import VehicleParams, load_vehicle
+from fnn.loops import ATTITUDE_LOOPS, GROUPS, LOOPS, ONBOARD_GROUP, ONBOARD_LOOPS
 
 log = logging.getLogger(__name__)
 
@@ -71,28 +68,6 @@ class TrainOptions:
         return cls(**kw)
 
 
-# ---- batched rotations ------------------------------------------------------------------------
-def euler_to_quat_batch(roll, pitch, yaw) -> np.ndarray:
-    cr, sr = np.cos(roll / 2), np.sin(roll / 2)
-    cp, sp = np.cos(pitch / 2), np.sin(pitch / 2)
-    cy, sy = np.cos(yaw / 2), np.sin(yaw / 2)
-    return np.stack([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy], axis=-1)
-
-
-def attitude_error_batch(q, q_des) -> np.ndarray:
-    """``fnn.pid.attitude_error_frd`` over rows: 2 x vector part of q^-1 q_d, shortest way."""
-    aw, ax, ay, az = (q[:, k] for k in range(4))
-    bw, bx, by, bz = (q_des[:, k] for k in range(4))
-    ax, ay, az = -ax, -ay, -az
-    w = aw * bw - ax * bx - ay * by - az * bz
-    x = aw * bx + ax * bw + ay * bz - az * by
-    y = aw * by - ax * bz + ay * bw + az * bx
-    z = aw * bz + ax * by - ay * bx + az * bw
-    k = np.where(w >= 0, 2.0, -2.0)
-    return np.stack([k * x, k * y, k * z], axis=1)
-
-
 # ---- data from the plant -----------------------------------------------------------------------
 def plant_samples(n: int, outdoor: bool, cfg: HierarchyConfig, params: VehicleParams,
                   rng: np.random.Generator, max_wind_mps: float = 15.0) -> dict[str, np.ndarray]:
@@ -114,7 +89,7 @@ def plant_samples(n: int, outdoor: bool, cfg: HierarchyConfig, params: VehiclePa
     roll = rng.uniform(-math.pi / 4, math.pi / 4, n)
     pitch = rng.uniform(-math.pi / 4, math.pi / 4, n)
     yaw = rng.uniform(-math.pi, math.pi, n)
-    q = euler_to_quat_batch(roll, pitch, yaw)
+    q = euler_to_quat(np.stack([roll, pitch, yaw], axis=-1))
     rates = np.column_stack([rng.uniform(-3, 3, n), rng.uniform(-3, 3, n),
                              rng.uniform(-1.5, 1.5, n)])
     omega = params.hover_speed_rad_s + rng.uniform(-60, 60, (n, 4))
@@ -133,10 +108,10 @@ def plant_samples(n: int, outdoor: bool, cfg: HierarchyConfig, params: VehiclePa
                                 torch.tensor(wind)).numpy()
     acc_down = xdot[:, 5]
     # desired attitudes within pi/4 of level, heading near the present one
-    q_des = euler_to_quat_batch(rng.uniform(-math.pi / 4, math.pi / 4, n),
-                                rng.uniform(-math.pi / 4, math.pi / 4, n),
-                                yaw + rng.uniform(-math.pi / 2, math.pi / 2, n))
-    e_att = attitude_error_batch(q, q_des)
+    q_des = euler_to_quat(np.stack([rng.uniform(-math.pi / 4, math.pi / 4, n),
+                                    rng.uniform(-math.pi / 4, math.pi / 4, n),
+                                    yaw + rng.uniform(-math.pi / 2, math.pi / 2, n)], axis=-1))
+    e_att = attitude_error(q, q_des)
 
     def integral(name: str) -> np.ndarray:
         return rng.uniform(-1.0, 1.0, n) * loops[name].i_max

@@ -28,9 +28,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from links.frames import quat_to_dcm, quat_to_euler
+from core.rotations import quat_to_euler, quat_to_matrix
+from core.vehicle import VehicleParams
 from sitl_plant.model import StateLayout, Truth, clip_volts, motor_speed_derivative
-from sitl_plant.params import VehicleParams
 
 LAYOUT = StateLayout(
     ("position_ned_m", 3),
@@ -66,6 +66,8 @@ class FullModel:
     name = "full"
     layout = LAYOUT
     yaw_sign = 1.0
+    #: thrust follows the rotor speeds, which lag their voltages (3-65)
+    has_motor_lag = True
 
     def derivative(self, t, x, u, params: VehicleParams, wind_ned_mps=None):
         p = params
@@ -76,7 +78,7 @@ class FullModel:
         omega = x[..., _W]
         vel = x[..., _V]
         wdot = motor_speed_derivative(omega, volts, p)
-        rot = quat_to_dcm(q)  # body -> NED
+        rot = quat_to_matrix(q)  # body -> NED
         wind = np.zeros(3) if wind_ned_mps is None else np.asarray(wind_ned_mps, dtype=float)
         rel = vel - wind
         f0 = rotor_thrust_n(omega, p)
@@ -148,7 +150,7 @@ class FullModel:
         motor_speed_rad_s=(0.0, 0.0, 0.0, 0.0),
         velocity_ned_mps=(0.0, 0.0, 0.0),
     ):
-        from links.frames import euler_to_quat
+        from core.rotations import euler_to_quat
 
         x = np.zeros(LAYOUT.size)
         x[_P] = position_ned_m

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from core.vehicle import VehicleParams
 from sitl_plant.model import PlantModel
-from sitl_plant.params import VehicleParams
 
 DEFAULT_DT_S = 1e-3  # 1 kHz
 

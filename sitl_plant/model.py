@@ -13,7 +13,7 @@ from typing import Protocol
 
 import numpy as np
 
-from sitl_plant.params import VehicleParams
+from core.vehicle import VehicleParams
 
 
 class StateLayout:
@@ -58,6 +58,9 @@ class PlantModel(Protocol):
     layout: StateLayout
     #: sign relating a positive FRD yaw torque demand to the 1-3 minus 2-4 rotor pair difference
     yaw_sign: float
+    #: whether thrust lags the motor voltage (rotor speed dynamics between them); controllers
+    #: learn both through ``VehicleParams.for_plant(model)``
+    has_motor_lag: bool
 
     def derivative(
         self,

@@ -6,8 +6,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from core.vehicle import VehicleParams
 from sitl_plant.errors import PlantConfigError
-from sitl_plant.params import VehicleParams
 from sitl_plant.plant import Plant, make_model
 
 

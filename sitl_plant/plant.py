@@ -11,21 +11,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.modes import PlantModel as PlantModelName
+from core.vehicle import VehicleParams
 from sitl_plant import kernels
 from sitl_plant.errors import PlantConfigError
 from sitl_plant.full import FullModel
 from sitl_plant.model import PlantModel, Truth
-from sitl_plant.params import VehicleParams
 from sitl_plant.thesis import ThesisModel
 
-MODEL_NAMES = ("thesis", "full")
+MODEL_NAMES = tuple(m.value for m in PlantModelName)
 
 
 def make_model(name: str, thesis_drag: bool = False) -> PlantModel:
     """``thesis`` (the seed's 3-90) or ``full`` (6-DOF Newton-Euler)."""
-    if name == "thesis":
+    if name == PlantModelName.THESIS:
         return ThesisModel(with_drag=thesis_drag)
-    if name == "full":
+    if name == PlantModelName.FULL:
         return FullModel()
     raise PlantConfigError(
         f"unknown model {name!r}: choose one of {', '.join(MODEL_NAMES)}", "model"
@@ -50,7 +51,7 @@ class Plant:
             raise PlantConfigError(f"dt_s must be > 0, got {self.dt_s}", "dt_s")
         thesis_drag = bool(getattr(self.model, "with_drag", False))
         self._packed = kernels.pack_params(self.params, thesis_drag=thesis_drag)
-        self._is_full = self.model.name == "full"
+        self._is_full = self.model.name == PlantModelName.FULL
         self.x = np.array(self.x, dtype=np.float64, order="C", copy=True)  # never alias
         if self.x.ndim == 2:
             self._packed_batch = np.ascontiguousarray(np.tile(self._packed, (self.x.shape[0], 1)))

@@ -26,16 +26,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from core.rotations import euler_rates_to_body_rates, euler_to_quat
+from core.vehicle import VehicleParams
 from links.frames import (
-    euler_rates_to_body_rates,
-    euler_to_quat,
     ned_euler_to_thesis,
     ned_to_thesis,
     thesis_euler_to_ned,
     thesis_to_ned,
 )
 from sitl_plant.model import StateLayout, Truth, clip_volts, motor_speed_derivative
-from sitl_plant.params import VehicleParams
 
 LAYOUT = StateLayout(
     ("position_nwu_m", 3),
@@ -54,6 +53,8 @@ class ThesisModel:
     layout = LAYOUT
     # A faster 1-3 pair gives psi_ddot > 0 (counter-clockwise from above) = negative FRD yaw.
     yaw_sign = -1.0
+    #: (3-75)..(3-89) take thrust from V^2 directly: no motor lag reaches the body
+    has_motor_lag = False
 
     def __init__(self, with_drag: bool = False) -> None:
         self.with_drag = with_drag

@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import torch
 
+from core.vehicle import VehicleParams
 from sitl_plant.full import GROUND_DAMPING_1_S, LAYOUT
-from sitl_plant.params import VehicleParams
 
 _P, _V, _Q, _R, _W = (LAYOUT[n] for n in LAYOUT.names)
 

@@ -236,22 +236,6 @@ def test_that_the_compiled_adaptation_step_equals_the_numpy_law_on_table_7_1():
         np.testing.assert_allclose(fast.last_adjustment, ref.last_adjustment, rtol=0, atol=1e-12)
 
 
-def test_that_the_scalar_attitude_helpers_equal_fnn_pids_vector_ones():
-    from fnn.hierarchy import _attitude_error, _thrust_attitude
-    from fnn.pid import attitude_error_frd, attitude_from_thrust_vector
-
-    rng = np.random.default_rng(6)
-    for _ in range(300):
-        f = rng.normal(0, 3, 3) + [0, 0, -9]
-        yaw = rng.uniform(-np.pi, np.pi)
-        q = rng.normal(size=4)
-        q /= np.linalg.norm(q)
-        qd = attitude_from_thrust_vector(f, yaw)
-        np.testing.assert_allclose(_thrust_attitude(*f, yaw), qd, rtol=0, atol=1e-12)
-        np.testing.assert_allclose(_attitude_error(q, qd), attitude_error_frd(q, qd),
-                                   rtol=0, atol=1e-12)
-
-
 def _random_step(rng, k):
     """A state and a target for step ``k``: mostly near a hover at 3.5 m/s, with far
     set-points, steep attitudes, fast rates (the allocation leaves [0, F_max]) and missing

@@ -88,7 +88,7 @@ def test_that_a_weights_file_without_onboard_networks_is_refused_on_board(tmp_pa
 
 
 @pytest.mark.parametrize(("change", "field"), [
-    (lambda d: d["onboard"]["loops"].pop("yaw"), "onboard.loops.yaw is missing"),
+    (lambda d: d["onboard"]["loops"].pop("yaw"), "onboard.loops.yaw: required field missing"),
     (lambda d: d["onboard"]["loops"].update(throttle={}), "onboard.loops.throttle"),
     (lambda d: d["onboard"].update(rate_hz=0), "onboard.rate_hz"),
     (lambda d: d["onboard"]["loops"]["roll"].update(kp=-1), "onboard.loops.roll.kp"),

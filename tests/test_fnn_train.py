@@ -9,13 +9,7 @@ import numpy as np
 
 from fnn.flight import load_weights
 from fnn.hierarchy import GROUPS, LOOPS, load_config, teacher_output
-from fnn.train import (
-    TrainOptions,
-    attitude_error_batch,
-    euler_to_quat_batch,
-    train_controller,
-    write_training_outputs,
-)
+from fnn.train import TrainOptions, train_controller, write_training_outputs
 
 TINY = TrainOptions(samples_per_set=250, max_epochs=2, gd_steps_per_epoch=2, patience=2)
 
@@ -54,14 +48,3 @@ def test_that_trained_networks_match_the_teacher_on_held_out_plant_samples(tmp_p
     assert set(curves["curves"]) == {"train", "test", "validation"}
     assert (tmp_path / "curves_roll.png").stat().st_size > 1000
     assert json.loads((tmp_path / "report.json").read_text())["loops"]["yaw"]["rules"] == 27
-
-
-def test_that_the_batched_attitude_error_matches_the_scalar_one():
-    from fnn.pid import attitude_error_frd
-
-    rng = np.random.default_rng(6)
-    q = euler_to_quat_batch(*rng.uniform(-0.8, 0.8, (3, 40)))
-    qd = euler_to_quat_batch(*rng.uniform(-0.8, 0.8, (3, 40)))
-    got = attitude_error_batch(q, qd)
-    want = np.array([attitude_error_frd(a, b) for a, b in zip(q, qd, strict=True)])
-    np.testing.assert_allclose(got, want, atol=1e-14)
