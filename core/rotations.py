@@ -22,11 +22,13 @@ Three variants
 * **scalar** (``_scalar``): Python floats in, tuples of floats out -- for the per-step
   controller paths, where a numpy call on a 4-vector costs more than the arithmetic.
 * **compiled** (``_nb``): the scalar functions compiled with numba (``cache=True``, no
-  fastmath: the same IEEE operations in the same order, so they give the same floats as the
-  scalar ones) for ``@njit`` kernels such as ``fnn.hierarchy._fused_step``.
+  fastmath: the same IEEE operations in the same order) for ``@njit`` kernels such as
+  ``fnn.hierarchy._fused_step``.
 
 The formulas are written once, in the scalar functions, where the compiled variants need them,
-and the numpy ones follow the same operation order.  ``tests/test_rotations.py`` checks all of
+and the numpy ones follow the same operation order: arithmetic-only functions (the attitude
+error, quaternion products) agree to the bit; where sin / cos / atan2 enter, numpy's, libm's
+and LLVM's implementations may differ in the last bit.  ``tests/test_rotations.py`` checks all of
 them against ``scipy.spatial.transform.Rotation`` (the independent reference).
 """
 

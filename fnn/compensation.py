@@ -43,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
+from core.errors import BadInput
 from core.vehicle import VehicleParams, load_vehicle
 
 log = logging.getLogger(__name__)
@@ -57,7 +58,7 @@ SEED_MAX_AVERAGE_ERROR_BEFORE_N = 0.11936
 SEED_MAX_AVERAGE_ERROR_AFTER_N = 0.01879
 
 
-class CompensationError(ValueError):
+class CompensationError(BadInput):
     """Missing or malformed compensation data or weights."""
 
 

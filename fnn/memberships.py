@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.errors import BadInput
+
 INPUT_TERMS: tuple[str, ...] = ("BN", "MN", "SN", "ZO", "SP", "MP", "BP")
 OUTPUT_TERMS: tuple[str, ...] = ("VVS", "VS", "S", "M", "B", "VB", "VVB")
 
@@ -34,7 +36,7 @@ SHOULDER_LEFT = "shoulder-left"
 SHOULDER_RIGHT = "shoulder-right"
 
 
-class MembershipError(ValueError):
+class MembershipError(BadInput):
     """A term set was specified inconsistently (universe, names, shapes)."""
 
 

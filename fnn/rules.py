@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from core.errors import BadInput
 from fnn.configfile import read_yaml
 from fnn.memberships import INPUT_TERMS, OUTPUT_TERMS
 
@@ -20,7 +21,7 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_TABLE = REPO_ROOT / "configs" / "fnn" / "table_7_1.yaml"
 
 
-class RuleTableError(ValueError):
+class RuleTableError(BadInput):
     """A rule-table file is missing, malformed or contradicts the seed's kept cells."""
 
 

@@ -12,7 +12,6 @@ import sys
 
 import typer
 
-from fnn.pid import PidConfigError
 from gcs import (
     cmd_bench,
     cmd_fly,
@@ -29,8 +28,6 @@ from gcs import (
     fly_swarm,
 )
 from gcs import errors as gcs_errors
-
-gcs_errors.register_bad_input(PidConfigError)
 
 app = typer.Typer(
     name="gcs",

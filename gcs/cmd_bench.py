@@ -36,12 +36,8 @@ def fnn(
     as_json: bool = typer.Option(False, "--json"),
 ) -> None:
     """Table 7-1 inference: vectorised numpy (Mamdani, Sugeno) vs scikit-fuzzy's control API."""
-    from fnn.memberships import MembershipError
-    from fnn.rules import RuleTableError
     from gcs.bench_fnn import bench_fnn
-    from gcs.errors import register_bad_input
 
-    register_bad_input(RuleTableError, MembershipError)
     _emit(bench_fnn(calls=calls, skfuzzy_calls=skfuzzy_calls), as_json)
 
 

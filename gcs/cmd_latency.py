@@ -12,7 +12,6 @@ import json
 
 import typer
 
-from gcs.errors import register_bad_input
 from gcs.latency import (
     LatencyConfig,
     LatencyResult,
@@ -21,10 +20,7 @@ from gcs.latency import (
     with_fixed_latency,
 )
 from links.clock import RealTimeClock, SimClock
-from links.errors import LinkConfigError
 from links.profiles import DEFAULT_PROFILE, load_profile
-
-register_bad_input(LinkConfigError)
 
 
 def _row(label: str, s: dict | None) -> list[str]:

@@ -23,15 +23,11 @@ from typing import Any
 
 import typer
 
-from gcs.errors import register_bad_input
 from links.clock import RealTimeClock
 from links.emulator import LinkEmulator, run_relay
-from links.errors import LinkConfigError, TlogFormatError
 from links.profiles import DEFAULT_PROFILE, LinkProfile, load_profile
 from links.tlog import TlogWriter
 from links.transport import open_transport
-
-register_bad_input(LinkConfigError, TlogFormatError)
 
 
 def build_profile(name_or_path: str, outage_at_s: float | None = None) -> LinkProfile:

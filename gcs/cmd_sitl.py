@@ -35,9 +35,8 @@ import numpy as np
 import typer
 import yaml
 
-from gcs.errors import BadInputError, register_bad_input
+from gcs.errors import BadInputError
 from links.clock import RealTimeClock, SimClock
-from links.errors import LinkConfigError
 from links.transport import open_transport
 from sitl_plant.fleet import Fleet
 from sitl_plant.params import load_vehicle
@@ -45,7 +44,6 @@ from sitl_plant.plant import make_model
 from sitl_plant.vehicle import ParamWind, Vehicle, VehicleConfig, WindFactory
 from sitl_plant.vehicle_runner import run_fleet, run_vehicle
 
-register_bad_input(LinkConfigError)
 log = logging.getLogger(__name__)
 
 DEFAULT_URLS = ("udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540")

@@ -6,12 +6,6 @@ from pathlib import Path
 
 import typer
 
-from fnn.flight import WeightsFileError
-from fnn.hierarchy import HierarchyConfigError
-from gcs import errors as gcs_errors
-
-gcs_errors.register_bad_input(WeightsFileError, HierarchyConfigError)
-
 
 def train(
     out: Path = typer.Option(Path("runs/train"), "--out", help="output directory"),

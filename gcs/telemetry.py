@@ -37,19 +37,16 @@ from typing import Any, Protocol
 
 import zenoh
 
-from gcs.errors import register_bad_input
 from links import mavlink as mav
 from links.clock import Clock, RealTimeClock
 from links.zenoh_session import (
     Role,
-    ZenohConfigError,
     ZenohOptions,
     open_session_raw,
 )
 
 log = logging.getLogger(__name__)
 
-register_bad_input(ZenohConfigError)
 
 KEY_MAVLINK = "mavlink/{sysid}/{compid}/{name}"
 KEY_RAW = "mavlink/out"

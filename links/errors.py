@@ -2,21 +2,22 @@
 
 from __future__ import annotations
 
+from core.errors import BadInput
+
 
 class LinkError(Exception):
     """Base of the links domain's errors."""
 
 
-class LinkConfigError(LinkError, ValueError):
+class LinkConfigError(LinkError, BadInput):
     """A transport URL, link profile or link option is invalid.
 
     ``url`` is the offending transport URL and ``field`` the offending profile field, when known.
     """
 
     def __init__(self, message: str, *, url: str | None = None, field: str | None = None) -> None:
-        super().__init__(message)
+        super().__init__(message, field)
         self.url = url
-        self.field = field
 
 
 class LinkOpenError(LinkConfigError):
@@ -27,7 +28,7 @@ class LinkProfileError(LinkConfigError):
     """A link profile is missing or invalid; ``field`` names the offending field."""
 
 
-class TlogFormatError(LinkError, ValueError):
+class TlogFormatError(LinkError, BadInput):
     """A telemetry log is truncated or does not hold MAVLink frames where it should."""
 
 

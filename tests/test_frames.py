@@ -1,4 +1,5 @@
-"""Frame conversions: round trips and the seed's conventions."""
+"""Frame conversions (links.frames: the seed's NWU/FLU <-> NED/FRD): round trips and the seed's
+conventions.  The rotations themselves are tested in tests/test_rotations.py."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from core import rotations
 from links import frames
 
 angles = st.tuples(
@@ -31,33 +33,18 @@ def test_that_earth_and_body_vectors_round_trip(v):
 
 @given(angles)
 @settings(max_examples=200)
-def test_that_euler_quaternion_round_trip(e):
-    q = frames.euler_to_quat(np.array(e))
-    np.testing.assert_allclose(np.linalg.norm(q), 1.0, atol=1e-12)
-    back = frames.quat_to_euler(q)
-    # compare as rotations, sign-safely (q and -q are the same attitude)
-    assert frames.quat_angle_between(q, frames.euler_to_quat(back)) < 1e-6
-
-
-@given(angles)
-@settings(max_examples=200)
 def test_that_the_thesis_rotation_reflected_is_the_ned_rotation(e):
     """F R_thesis F with F = diag(1,-1,-1) equals the NED matrix of the converted angles."""
     flip = np.diag([1.0, -1.0, -1.0])
-    r_thesis = frames.euler_to_dcm(np.array(e))  # same Z-Y-X formula, seed's own frames
-    r_ned = frames.euler_to_dcm(frames.thesis_euler_to_ned(np.array(e)))
+    r_thesis = rotations.euler_to_matrix(np.array(e))  # same Z-Y-X formula, seed's frames
+    r_ned = rotations.euler_to_matrix(frames.thesis_euler_to_ned(np.array(e)))
     np.testing.assert_allclose(flip @ r_thesis @ flip, r_ned, atol=1e-12)
-    np.testing.assert_allclose(
-        frames.quat_to_dcm(frames.euler_to_quat(np.array(e))),
-        frames.euler_to_dcm(np.array(e)),
-        atol=1e-12,
-    )
 
 
 def test_that_the_seed_matrix_3_8_is_the_zyx_matrix():
     # element (1,3) of (3-8): c(psi) s(theta) c(phi) + s(psi) s(phi), (3,1): -s(theta)
     phi, theta, psi = 0.3, -0.2, 1.1
-    r = frames.euler_to_dcm(np.array([phi, theta, psi]))
+    r = rotations.euler_to_matrix(np.array([phi, theta, psi]))
     c, s = np.cos, np.sin
     assert np.isclose(r[0, 2], c(psi) * s(theta) * c(phi) + s(psi) * s(phi))
     assert np.isclose(r[1, 2], s(psi) * s(theta) * c(phi) - c(psi) * s(phi))
@@ -66,5 +53,6 @@ def test_that_the_seed_matrix_3_8_is_the_zyx_matrix():
 
 def test_that_euler_rates_map_to_body_rates_at_level():
     np.testing.assert_allclose(
-        frames.euler_rates_to_body_rates(np.zeros(3), np.array([0.1, 0.2, 0.3])), [0.1, 0.2, 0.3]
+        rotations.euler_rates_to_body_rates(np.zeros(3), np.array([0.1, 0.2, 0.3])),
+        [0.1, 0.2, 0.3],
     )

@@ -299,7 +299,7 @@ def test_that_a_borrowed_session_is_left_open(endpoint):
 
 
 def test_that_a_bad_zenoh_config_is_bad_input_exit_2(tmp_path, capsys):
-    assert ZenohConfigError in gcs_errors.BAD_INPUT_ERRORS
+    assert issubclass(ZenohConfigError, gcs_errors.BAD_INPUT_ERRORS)
     f = tmp_path / "nope.json5"
     f.write_text("{listen: ")
     assert main(["monitor", "--zenoh-config", str(f), "--count", "1"]) == 2
