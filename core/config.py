@@ -156,18 +156,24 @@ def _validator(schema: Any) -> Callable[[Any], Any]:
 
 def validate(model: type[M], data: Any, source: str = "<dict>",
              lines: Mapping[tuple, int] | None = None,
-             error: type[BadInput] = ConfigError, what: str = "config file") -> M:
+             error: type[BadInput] = ConfigError, what: str = "config file",
+             prefix: tuple = ()) -> M:
     """Validate plain data into ``model`` (a pydantic model, or a dataclass whose field types
     carry the constraints, validated through ``pydantic.TypeAdapter``); a failure raises
-    ``error`` naming the field (and the line, when ``lines`` has it)."""
+    ``error`` naming the field (and the line, when ``lines`` has it).  ``prefix``: where
+    ``data`` sits in the file (its location, prepended to the field path; ``lines`` are
+    the whole file's)."""
     lines = lines or {}
     if not isinstance(data, dict):
-        raise error.at(source, "", f"a {what} must be a YAML mapping of fields",
-                       1 if lines else None)
+        where = dotted(prefix)
+        raise error.at(source, where, "expected a mapping of fields" if where else
+                       f"a {what} must be a YAML mapping of fields",
+                       line_of(prefix, lines) if lines else None)
     try:
         return _validator(model)(data)
     except ValidationError as exc:
         loc, why = validation_field(exc)
+        loc = tuple(prefix) + loc
         raise error.at(source, dotted(loc), why, line_of(loc, lines)) from None
 
 

@@ -14,10 +14,18 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
-import yaml
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from core.config import (
+    FieldError,
+    NonNegativeFloat,
+    PositiveFloat,
+    compose_with_lines,
+    line_of,
+    validate,
+)
 from links.errors import LinkProfileError
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -127,171 +135,129 @@ class LinkProfile:
         return dataclasses.asdict(self)
 
 
-# ---- loading and validation ---------------------------------------------------------------------
-_PROB_FIELDS = ("loss", "duplicate", "reorder", "bit_error_rate")
-_NONNEG_FIELDS = ("latency_ms", "jitter_ms", "reorder_delay_ms")
+# ---- loading and validation (pydantic, ``core.config``: errors name file:line: field) ----------
+_FORBID = ConfigDict(extra="forbid")
+Probability = Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False, strict=True)]
 
 
-def _err(source: str, path: str, why: str) -> LinkProfileError:
-    return LinkProfileError(f"link profile {source}: field {path}: {why}", field=path)
+class _Burst(BaseModel):
+    model_config = _FORBID
+
+    p_good_to_bad: Probability
+    p_bad_to_good: Probability
+    loss_good: Probability = 0.0
+    loss_bad: Probability = 1.0
+
+    @model_validator(mode="after")
+    def _moves(self) -> _Burst:
+        if self.p_good_to_bad + self.p_bad_to_good <= 0.0:
+            raise FieldError("p_bad_to_good", "p_good_to_bad + p_bad_to_good must be > 0")
+        return self
 
 
-def _number(source: str, path: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise _err(source, path, f"expected a finite number, got {value!r}")
-    return float(value)
+class _Outage(BaseModel):
+    model_config = _FORBID
+
+    start_s: NonNegativeFloat
+    duration_s: PositiveFloat
 
 
-def _integer(source: str, path: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise _err(source, path, f"expected an integer, got {value!r}")
-    return value
+class DirectionFile(BaseModel):
+    """One direction's mapping in a profile file (``both``, ``uplink``, ``downlink``)."""
+
+    model_config = _FORBID
+
+    latency_ms: NonNegativeFloat = 0.0
+    jitter_ms: NonNegativeFloat = 0.0
+    loss: Probability = 0.0
+    burst: _Burst | None = None
+    duplicate: Probability = 0.0
+    reorder: Probability = 0.0
+    reorder_delay_ms: NonNegativeFloat = 0.0
+    bit_error_rate: Probability = 0.0
+    #: null: unlimited
+    bandwidth_bps: PositiveFloat | None = None
+    bits_per_byte: Annotated[int, Field(ge=1, strict=True)] = 8
+    frame_overhead_bytes: Annotated[int, Field(ge=0, strict=True)] = 0
+    #: null: unbounded
+    queue_frames: Annotated[int, Field(ge=1, strict=True)] | None = None
+    outages: list[_Outage] = []
+
+    @model_validator(mode="after")
+    def _consistent(self) -> DirectionFile:
+        if self.reorder > 0 and self.reorder_delay_ms <= 0:
+            raise FieldError("reorder_delay_ms", "must be > 0 when reorder > 0")
+        if self.queue_frames is not None and self.bandwidth_bps is None:
+            raise FieldError("queue_frames", "a bounded queue needs a bandwidth_bps (frames "
+                             "only queue behind a channel)")
+        return self
+
+    def to_profile(self) -> DirectionProfile:
+        b = self.burst
+        return DirectionProfile(
+            latency_ms=self.latency_ms, jitter_ms=self.jitter_ms, loss=self.loss,
+            burst=None if b is None else GilbertElliott(b.p_good_to_bad, b.p_bad_to_good,
+                                                        b.loss_good, b.loss_bad),
+            duplicate=self.duplicate, reorder=self.reorder,
+            reorder_delay_ms=self.reorder_delay_ms, bit_error_rate=self.bit_error_rate,
+            bandwidth_bps=self.bandwidth_bps, bits_per_byte=self.bits_per_byte,
+            frame_overhead_bytes=self.frame_overhead_bytes, queue_frames=self.queue_frames,
+            outages=tuple(sorted((Outage(o.start_s, o.duration_s) for o in self.outages),
+                                 key=lambda o: o.start_s)))
 
 
-def _probability(source: str, path: str, value: Any) -> float:
-    p = _number(source, path, value)
-    if not 0.0 <= p <= 1.0:
-        raise _err(source, path, f"must be in [0, 1], got {p}")
-    return p
+class ProfileFile(BaseModel):
+    """The top level of ``configs/links/*.yaml`` (the directions are merged, then validated)."""
+
+    model_config = _FORBID
+
+    name: Annotated[str, Field(min_length=1, strict=True)]
+    description: Annotated[str, Field(strict=True)] = ""
+    duplex: Literal["full", "half"] = "full"
+    both: dict | None = None
+    uplink: dict | None = None
+    downlink: dict | None = None
 
 
-def _mapping(source: str, path: str, value: Any) -> dict:
-    if value is None:
-        return {}
-    if not isinstance(value, dict):
-        raise _err(source, path, f"expected a mapping, got {type(value).__name__}")
-    return value
-
-
-def _burst(source: str, path: str, raw: Any) -> GilbertElliott | None:
-    if raw is None:
-        return None
-    raw = _mapping(source, path, raw)
-    known = {f.name for f in dataclasses.fields(GilbertElliott)}
-    for key in raw:
-        if key not in known:
-            raise _err(source, f"{path}.{key}",
-                       f"unknown field (known: {', '.join(sorted(known))})")
-    for key in ("p_good_to_bad", "p_bad_to_good"):
-        if key not in raw:
-            raise _err(source, f"{path}.{key}", "required")
-    vals = {k: _probability(source, f"{path}.{k}", v) for k, v in raw.items()}
-    if vals["p_good_to_bad"] + vals["p_bad_to_good"] <= 0.0:
-        raise _err(source, f"{path}.p_bad_to_good", "p_good_to_bad + p_bad_to_good must be > 0")
-    return GilbertElliott(**vals)
-
-
-def _outages(source: str, path: str, raw: Any) -> tuple[Outage, ...]:
-    if raw is None:
-        return ()
-    if not isinstance(raw, list):
-        raise _err(source, path, "expected a list of {start_s, duration_s}")
-    out = []
-    for i, item in enumerate(raw):
-        item = _mapping(source, f"{path}[{i}]", item)
-        for key in item:
-            if key not in ("start_s", "duration_s"):
-                raise _err(source, f"{path}[{i}].{key}",
-                           "unknown field (known: duration_s, start_s)")
-        for key in ("start_s", "duration_s"):
-            if key not in item:
-                raise _err(source, f"{path}[{i}].{key}", "required")
-        start = _number(source, f"{path}[{i}].start_s", item["start_s"])
-        duration = _number(source, f"{path}[{i}].duration_s", item["duration_s"])
-        if start < 0:
-            raise _err(source, f"{path}[{i}].start_s", f"must be >= 0, got {start}")
-        if duration <= 0:
-            raise _err(source, f"{path}[{i}].duration_s", f"must be > 0, got {duration}")
-        out.append(Outage(start, duration))
-    return tuple(sorted(out, key=lambda o: o.start_s))
-
-
-def direction_from_dict(raw: dict, source: str = "<dict>", path: str = "direction"
-                        ) -> DirectionProfile:
+def direction_from_dict(raw: dict, source: str = "<dict>", path: str = "direction",
+                        lines=None) -> DirectionProfile:
     """Validate one direction's mapping; errors name ``path.field``."""
-    raw = _mapping(source, path, raw)
-    known = {f.name for f in dataclasses.fields(DirectionProfile)}
-    for key in raw:
-        if key not in known:
-            raise _err(source, f"{path}.{key}",
-                       f"unknown field (known: {', '.join(sorted(known))})")
-    kw: dict[str, Any] = {}
-    for key, value in raw.items():
-        p = f"{path}.{key}"
-        if key in _PROB_FIELDS:
-            kw[key] = _probability(source, p, value)
-        elif key in _NONNEG_FIELDS:
-            v = _number(source, p, value)
-            if v < 0:
-                raise _err(source, p, f"must be >= 0, got {v}")
-            kw[key] = v
-        elif key == "bandwidth_bps":
-            if value is not None:
-                v = _number(source, p, value)
-                if v <= 0:
-                    raise _err(source, p, f"must be > 0 (or null for unlimited), got {v}")
-                kw[key] = v
-        elif key == "queue_frames":
-            if value is not None:
-                v = _integer(source, p, value)
-                if v < 1:
-                    raise _err(source, p, f"must be >= 1 (or null for unbounded), got {v}")
-                kw[key] = v
-        elif key == "bits_per_byte":
-            v = _integer(source, p, value)
-            if v < 1:
-                raise _err(source, p, f"must be >= 1, got {v}")
-            kw[key] = v
-        elif key == "frame_overhead_bytes":
-            v = _integer(source, p, value)
-            if v < 0:
-                raise _err(source, p, f"must be >= 0, got {v}")
-            kw[key] = v
-        elif key == "burst":
-            kw[key] = _burst(source, p, value)
-        elif key == "outages":
-            kw[key] = _outages(source, p, value)
-    d = DirectionProfile(**kw)
-    if d.reorder > 0 and d.reorder_delay_ms <= 0:
-        raise _err(source, f"{path}.reorder_delay_ms", "must be > 0 when reorder > 0")
-    if d.queue_frames is not None and d.bandwidth_bps is None:
-        raise _err(source, f"{path}.queue_frames",
-                   "a bounded queue needs a bandwidth_bps (frames only queue behind a channel)")
-    return d
+    return validate(DirectionFile, {} if raw is None else raw, source, lines, LinkProfileError,
+                    "link direction", prefix=(path,)).to_profile()
 
 
-def profile_from_dict(raw: Any, source: str = "<dict>") -> LinkProfile:
-    """Validate a whole profile mapping (the YAML document)."""
-    raw = _mapping(source, "<top>", raw)
-    known = {"name", "description", "duplex", "both", "uplink", "downlink"}
-    for key in raw:
-        if key not in known:
-            raise _err(source, key, f"unknown field (known: {', '.join(sorted(known))})")
-    name = raw.get("name")
-    if not isinstance(name, str) or not name:
-        raise _err(source, "name", f"expected a non-empty string, got {name!r}")
-    description = raw.get("description", "")
-    if not isinstance(description, str):
-        raise _err(source, "description", "expected a string")
-    duplex = raw.get("duplex", "full")
-    if duplex not in DUPLEX_MODES:
-        raise _err(source, "duplex", f"expected one of {', '.join(DUPLEX_MODES)}, got {duplex!r}")
-    both = _mapping(source, "both", raw.get("both"))
-    direction_from_dict(both, source, "both")  # errors in the shared part name "both.FIELD"
+def _merged_lines(lines, direction: str) -> dict:
+    """``lines`` of a direction merged over ``both`` (a field inherited from ``both`` is
+    reported at its line there)."""
+    out = {(direction,) + k[1:]: v for k, v in lines.items() if k[:1] == ("both",)}
+    out.update({k: v for k, v in lines.items() if k[:1] == (direction,)})
+    return out
+
+
+def profile_from_dict(raw: Any, source: str = "<dict>", lines=None) -> LinkProfile:
+    """Validate a whole profile mapping (the YAML document); errors (``LinkProfileError``)
+    name ``source:line: field: why``.  ``both`` is validated alone first, so that an error in
+    the shared part names ``both.FIELD``; then each direction merged over it."""
+    lines = lines or {}
+    top = validate(ProfileFile, raw, source, lines, LinkProfileError, "link profile")
+    both = top.both or {}
+    direction_from_dict(both, source, "both", lines)
     dirs = {}
     for d in ("uplink", "downlink"):
-        merged = {**both, **_mapping(source, d, raw.get(d))}
-        dirs[d] = direction_from_dict(merged, source, d)
+        merged = {**both, **(getattr(top, d) or {})}
+        dirs[d] = direction_from_dict(merged, source, d, _merged_lines(lines, d))
     up, down = dirs["uplink"], dirs["downlink"]
-    if duplex == "half":
+    if top.duplex == "half":
         if up.bandwidth_bps is None or up.bandwidth_bps != down.bandwidth_bps:
-            raise _err(source, "uplink.bandwidth_bps", "duplex half needs the same, finite "
-                       "bandwidth_bps in both directions (they share one channel)")
+            raise LinkProfileError.at(source, "uplink.bandwidth_bps", "duplex half needs the "
+                                      "same, finite bandwidth_bps in both directions (they "
+                                      "share one channel)", line_of(("duplex",), lines))
         if (up.bits_per_byte, up.frame_overhead_bytes) != (down.bits_per_byte,
                                                            down.frame_overhead_bytes):
-            raise _err(source, "uplink.bits_per_byte", "duplex half needs the same bits_per_byte "
-                       "and frame_overhead_bytes in both directions")
-    return LinkProfile(name=name, description=description.strip(), duplex=duplex,
+            raise LinkProfileError.at(source, "uplink.bits_per_byte", "duplex half needs the "
+                                      "same bits_per_byte and frame_overhead_bytes in both "
+                                      "directions", line_of(("duplex",), lines))
+    return LinkProfile(name=top.name, description=top.description.strip(), duplex=top.duplex,
                        uplink=up, downlink=down)
 
 
@@ -309,13 +275,12 @@ def load_profile(name_or_path: str | Path = DEFAULT_PROFILE) -> LinkProfile:
         if not path.is_file():
             raise LinkProfileError(f"unknown link profile {text!r} (available: "
                                    f"{', '.join(list_profiles())})", field="profile")
+    shown = str(path.name if path.parent == PROFILE_DIR else path)
     try:
-        raw = yaml.safe_load(path.read_text())
-    except OSError as exc:
+        text_in = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
         raise LinkProfileError(f"link profile {text!r}: cannot read {path}: "
-                               f"{exc.strerror or exc}", field="profile") from None
-    except yaml.YAMLError as exc:
-        first = str(exc).splitlines()[0] if str(exc) else "invalid YAML"
-        raise LinkProfileError(f"link profile {path}: invalid YAML: {first}",
+                               f"{getattr(exc, 'strerror', None) or exc}",
                                field="profile") from None
-    return profile_from_dict(raw, source=str(path.name if path.parent == PROFILE_DIR else path))
+    raw, lines = compose_with_lines(text_in, shown, LinkProfileError)
+    return profile_from_dict(raw, source=shown, lines=lines)

@@ -33,13 +33,14 @@ interpolated, so a call at 1 kHz costs a few microseconds.
 from __future__ import annotations
 
 import bisect
-import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Annotated, Literal, Protocol, runtime_checkable
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from core.config import FieldError, FiniteFloat, NonNegativeFloat, PositiveFloat, validate
 from sitl_plant.errors import PlantConfigError
 
 FT_PER_M = 1.0 / 0.3048
@@ -339,136 +340,115 @@ class SumWind:
             c.reset()
 
 
-# ---- building from a mapping -----------------------------------------------------------------
-def _vector(value, name: str, n: int = 3) -> tuple[float, ...]:
-    if not isinstance(value, list | tuple | np.ndarray) or len(value) != n:
-        raise PlantConfigError(f"wind: {name} must be a list of {n} numbers", name)
-    out = []
-    for v in value:
-        if isinstance(v, bool):
-            raise PlantConfigError(f"wind: {name} must be a list of {n} numbers", name)
-        try:
-            f = float(v)
-        except (TypeError, ValueError):
-            raise PlantConfigError(f"wind: {name} must be a list of {n} numbers", name) from None
-        if not math.isfinite(f):
-            raise PlantConfigError(f"wind: {name} must be finite", name)
-        out.append(f)
-    return tuple(out)
+# ---- building from a mapping (pydantic, ``core.config``: errors name the field path) --------
+_FORBID = ConfigDict(extra="forbid")
+Vec3 = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+Seed = Annotated[int, Field(ge=0, strict=True)]
 
 
-def _number(value, name: str, positive: bool = False, nonneg: bool = False) -> float:
-    if isinstance(value, bool):
-        raise PlantConfigError(f"wind: {name} must be a number, got {value!r}", name)
-    try:
-        f = float(value)
-    except (TypeError, ValueError):
-        raise PlantConfigError(f"wind: {name} must be a number, got {value!r}", name) from None
-    if not math.isfinite(f):
-        raise PlantConfigError(f"wind: {name} must be finite", name)
-    if positive and f <= 0:
-        raise PlantConfigError(f"wind: {name} must be > 0, got {f}", name)
-    if nonneg and f < 0:
-        raise PlantConfigError(f"wind: {name} must be >= 0, got {f}", name)
-    return f
+class _Event(BaseModel):
+    model_config = _FORBID
+
+    at_s: FiniteFloat
+    steady_ned_mps: Vec3
 
 
-def _seed(value, name: str = "seed") -> int | None:
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        raise PlantConfigError(f"wind: {name} must be a non-negative integer", name)
-    return value
+class _GaussianGust(BaseModel):
+    model_config = _FORBID
+
+    model: Literal["gaussian"] = "gaussian"
+    sigma_mps: NonNegativeFloat = GaussianGustConfig.sigma_mps
+    period_s: PositiveFloat = GaussianGustConfig.period_s
+    axis_ned: Vec3 = GaussianGustConfig.axis_ned
+    clip_sigma: PositiveFloat = GaussianGustConfig.clip_sigma
+    seed: Seed | None = None
+
+    @model_validator(mode="after")
+    def _axis(self) -> _GaussianGust:
+        if not float(np.linalg.norm(self.axis_ned)) > 0:
+            raise FieldError("axis_ned", "must be a non-zero vector")
+        return self
+
+    def to_config(self) -> GaussianGustConfig:
+        return GaussianGustConfig(sigma_mps=self.sigma_mps, period_s=self.period_s,
+                                  axis_ned=tuple(_unit(self.axis_ned, "axis_ned")),
+                                  clip_sigma=self.clip_sigma, seed=self.seed)
 
 
-def _check_keys(d, allowed, where: str) -> None:
-    if not isinstance(d, dict):
-        raise PlantConfigError(f"wind: {where} must be a mapping", where)
-    for k in d:
-        if k not in allowed:
-            raise PlantConfigError(f"wind: unknown field {k!r} in {where}", k)
+class _DrydenGust(BaseModel):
+    model_config = _FORBID
+
+    model: Literal["dryden"]
+    mean_wind_speed_6m_mps: NonNegativeFloat = DrydenConfig.mean_wind_speed_6m_mps
+    altitude_m: NonNegativeFloat = DrydenConfig.altitude_m
+    airspeed_mps: PositiveFloat | None = None
+    #: one value for the three axes, or (u, v, w)
+    sigma_mps: NonNegativeFloat | tuple[NonNegativeFloat, NonNegativeFloat,
+                                        NonNegativeFloat] | None = None
+    length_scale_m: tuple[PositiveFloat, PositiveFloat, PositiveFloat] | None = None
+    axis_ned: Vec3 = DrydenConfig.axis_ned
+    sample_rate_hz: PositiveFloat = DrydenConfig.sample_rate_hz
+    seed: Seed | None = None
+
+    @model_validator(mode="after")
+    def _consistent(self) -> _DrydenGust:
+        if not math.hypot(self.axis_ned[0], self.axis_ned[1]) > 0:
+            raise FieldError("axis_ned", "must have a horizontal part")
+        if not (self.mean_wind_speed_6m_mps if self.airspeed_mps is None
+                else self.airspeed_mps) > 0:
+            raise FieldError("airspeed_mps", "dryden needs airspeed_mps > 0 (or "
+                             "mean_wind_speed_6m_mps > 0)")
+        return self
+
+    def to_config(self) -> DrydenConfig:
+        sig = self.sigma_mps
+        return DrydenConfig(
+            mean_wind_speed_6m_mps=self.mean_wind_speed_6m_mps, altitude_m=self.altitude_m,
+            airspeed_mps=self.airspeed_mps,
+            sigma_mps=(sig,) * 3 if isinstance(sig, float) else sig,
+            length_scale_m=self.length_scale_m, axis_ned=self.axis_ned,
+            sample_rate_hz=self.sample_rate_hz, seed=self.seed)
 
 
-_GAUSS_KEYS = {f.name for f in dataclasses.fields(GaussianGustConfig)}
-_DRYDEN_KEYS = {f.name for f in dataclasses.fields(DrydenConfig)}
+class _Scheduled(BaseModel):
+    model_config = _FORBID
+
+    steady_ned_mps: Vec3 = (0.0, 0.0, 0.0)
+    events: list[_Event] = []
+    time_origin_s: FiniteFloat = 0.0
+
+    def to_config(self) -> ScheduledWindConfig:
+        return ScheduledWindConfig(
+            steady_ned_mps=self.steady_ned_mps,
+            events=tuple(WindEvent(e.at_s, e.steady_ned_mps) for e in self.events),
+            time_origin_s=self.time_origin_s)
+
+
+class WindFile(_Scheduled):
+    """A mission's ``wind:`` mapping (see :func:`wind_from_config`); ``gust`` is validated by
+    :func:`gust_config_from_dict` (its ``model`` picks the schema)."""
+
+    gust: dict | None = None
+
+
+_GUSTS = {"gaussian": _GaussianGust, "dryden": _DrydenGust}
 
 
 def gust_config_from_dict(d: dict) -> GaussianGustConfig | DrydenConfig:
     """``{model: gaussian, sigma_mps, period_s, axis_ned, clip_sigma, seed}`` or
-    ``{model: dryden, mean_wind_speed_6m_mps, altitude_m, ...}``."""
-    if not isinstance(d, dict):
-        raise PlantConfigError("wind: gust must be a mapping", "gust")
-    model = d.get("model", "gaussian")
-    if model == "gaussian":
-        _check_keys(d, _GAUSS_KEYS | {"model"}, "gust")
-        c = GaussianGustConfig()
-        return GaussianGustConfig(
-            sigma_mps=_number(d.get("sigma_mps", c.sigma_mps), "sigma_mps", nonneg=True),
-            period_s=_number(d.get("period_s", c.period_s), "period_s", positive=True),
-            axis_ned=tuple(_unit(_vector(d.get("axis_ned", c.axis_ned), "axis_ned"),
-                                 "axis_ned")),
-            clip_sigma=_number(d.get("clip_sigma", c.clip_sigma), "clip_sigma", positive=True),
-            seed=_seed(d.get("seed")),
-        )
-    if model == "dryden":
-        _check_keys(d, _DRYDEN_KEYS | {"model"}, "gust")
-        c = DrydenConfig()
-        air = d.get("airspeed_mps")
-        sig = d.get("sigma_mps")
-        ls = d.get("length_scale_m")
-        if isinstance(sig, int | float) and not isinstance(sig, bool):
-            sig = [sig] * 3
-        axis = _vector(d.get("axis_ned", c.axis_ned), "axis_ned")
-        if not math.hypot(axis[0], axis[1]) > 0:
-            raise PlantConfigError("wind: axis_ned must have a horizontal part", "axis_ned")
-        cfg = DrydenConfig(
-            mean_wind_speed_6m_mps=_number(
-                d.get("mean_wind_speed_6m_mps", c.mean_wind_speed_6m_mps),
-                "mean_wind_speed_6m_mps", nonneg=True,
-            ),
-            altitude_m=_number(d.get("altitude_m", c.altitude_m), "altitude_m", nonneg=True),
-            airspeed_mps=None if air is None else _number(air, "airspeed_mps", positive=True),
-            sigma_mps=None if sig is None else _vector(sig, "sigma_mps"),
-            length_scale_m=None if ls is None else _vector(ls, "length_scale_m"),
-            axis_ned=axis,
-            sample_rate_hz=_number(
-                d.get("sample_rate_hz", c.sample_rate_hz), "sample_rate_hz", positive=True
-            ),
-            seed=_seed(d.get("seed")),
-        )
-        if cfg.sigma_mps is not None and min(cfg.sigma_mps) < 0:
-            raise PlantConfigError("wind: sigma_mps must be >= 0", "sigma_mps")
-        if cfg.length_scale_m is not None and min(cfg.length_scale_m) <= 0:
-            raise PlantConfigError("wind: length_scale_m must be > 0", "length_scale_m")
-        if not cfg.speed_mps() > 0:
-            raise PlantConfigError(
-                "wind: dryden needs airspeed_mps > 0 (or mean_wind_speed_6m_mps > 0)",
-                "airspeed_mps",
-            )
-        return cfg
-    raise PlantConfigError(
-        f"wind: gust model must be 'gaussian' or 'dryden', got {model!r}", "model"
-    )
+    ``{model: dryden, mean_wind_speed_6m_mps, altitude_m, ...}``; errors name ``gust.FIELD``."""
+    model = d.get("model", "gaussian") if isinstance(d, dict) else None
+    if isinstance(d, dict) and model not in _GUSTS:
+        raise PlantConfigError.at("wind", "gust.model", "gust model must be 'gaussian' or "
+                                  f"'dryden', got {model!r}")
+    return validate(_GUSTS.get(model, _GaussianGust), d, "wind", error=PlantConfigError,
+                    what="wind mapping", prefix=("gust",)).to_config()
 
 
 def scheduled_config_from_dict(d: dict) -> ScheduledWindConfig:
-    events = d.get("events", [])
-    if not isinstance(events, list | tuple):
-        raise PlantConfigError("wind: events must be a list", "events")
-    parsed = []
-    for e in events:
-        _check_keys(e, {"at_s", "steady_ned_mps"}, "events")
-        if "at_s" not in e or "steady_ned_mps" not in e:
-            field = "at_s" if "at_s" not in e else "steady_ned_mps"
-            raise PlantConfigError(f"wind: each event needs {field}", field)
-        parsed.append(
-            WindEvent(_number(e["at_s"], "at_s"), _vector(e["steady_ned_mps"], "steady_ned_mps"))
-        )
-    return ScheduledWindConfig(
-        steady_ned_mps=_vector(d.get("steady_ned_mps", (0.0, 0.0, 0.0)), "steady_ned_mps"),
-        events=tuple(parsed),
-        time_origin_s=_number(d.get("time_origin_s", 0.0), "time_origin_s"),
-    )
+    """The steady part of a ``wind:`` mapping (``steady_ned_mps``, ``events``,
+    ``time_origin_s``)."""
+    return validate(_Scheduled, d, "wind", error=PlantConfigError, what="wind mapping").to_config()
 
 
 def make_gust(config: GaussianGustConfig | DrydenConfig, rng: np.random.Generator):
@@ -486,10 +466,11 @@ def wind_from_config(d: dict | None, rng: np.random.Generator) -> SumWind:
         {steady_ned_mps: [0, 0, 0], events: [{at_s: 4.0, steady_ned_mps: [-1.5, 0, 0]}],
          gust: {model: gaussian, sigma_mps: 0.5, period_s: 0.5, axis_ned: [1, 0, 0], seed: 7}}
 
-    Bad fields raise ``PlantConfigError`` naming the field."""
-    d = {} if d is None else d
-    _check_keys(d, {"steady_ned_mps", "events", "gust", "time_origin_s"}, "wind")
-    parts: list = [ScheduledWind(scheduled_config_from_dict(d))]
-    if d.get("gust") is not None:
-        parts.append(make_gust(gust_config_from_dict(d["gust"]), rng))
+    Bad fields raise ``PlantConfigError`` naming the field path (``wind: gust.sigma_mps: ...``).
+    """
+    w = validate(WindFile, {} if d is None else d, "wind", error=PlantConfigError,
+                 what="wind mapping")
+    parts: list = [ScheduledWind(w.to_config())]
+    if w.gust is not None:
+        parts.append(make_gust(gust_config_from_dict(w.gust), rng))
     return SumWind(parts)

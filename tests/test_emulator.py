@@ -390,7 +390,7 @@ def test_that_profile_validation_names_the_field(raw, field):
     with pytest.raises(LinkProfileError) as info:
         profile_from_dict(raw, source="test")
     assert info.value.field == field
-    assert f"field {field}:" in str(info.value)
+    assert f"test: {field}: " in str(info.value)
 
 
 def test_that_an_unknown_profile_name_lists_the_known_ones():

@@ -208,21 +208,21 @@ def test_that_a_hovering_vehicle_drifts_downwind_at_the_drag_limited_rate():
     [
         ({"steady_ned_mps": [0, 0]}, "steady_ned_mps"),
         ({"steady": [0, 0, 0]}, "steady"),
-        ({"events": [{"at_s": "soon", "steady_ned_mps": [0, 0, 0]}]}, "at_s"),
-        ({"events": [{"steady_ned_mps": [0, 0, 0]}]}, "at_s"),
-        ({"gust": {"model": "gaussian", "sigma_mps": -1}}, "sigma_mps"),
-        ({"gust": {"model": "gaussian", "period_s": 0}}, "period_s"),
-        ({"gust": {"model": "gaussian", "axis_ned": [0, 0, 0]}}, "axis_ned"),
-        ({"gust": {"model": "gaussian", "seed": 1.5}}, "seed"),
-        ({"gust": {"model": "gaussian", "sigma": 0.5}}, "sigma"),
-        ({"gust": {"model": "karman"}}, "model"),
-        ({"gust": {"model": "dryden", "mean_wind_speed_6m_mps": 0}}, "airspeed_mps"),
-        ({"gust": {"model": "dryden", "length_scale_m": [1, 0, 1]}}, "length_scale_m"),
-        ({"gust": {"model": "dryden", "axis_ned": [0, 0, 1]}}, "axis_ned"),
+        ({"events": [{"at_s": "soon", "steady_ned_mps": [0, 0, 0]}]}, "events[0].at_s"),
+        ({"events": [{"steady_ned_mps": [0, 0, 0]}]}, "events[0].at_s"),
+        ({"gust": {"model": "gaussian", "sigma_mps": -1}}, "gust.sigma_mps"),
+        ({"gust": {"model": "gaussian", "period_s": 0}}, "gust.period_s"),
+        ({"gust": {"model": "gaussian", "axis_ned": [0, 0, 0]}}, "gust.axis_ned"),
+        ({"gust": {"model": "gaussian", "seed": 1.5}}, "gust.seed"),
+        ({"gust": {"model": "gaussian", "sigma": 0.5}}, "gust.sigma"),
+        ({"gust": {"model": "karman"}}, "gust.model"),
+        ({"gust": {"model": "dryden", "mean_wind_speed_6m_mps": 0}}, "gust.airspeed_mps"),
+        ({"gust": {"model": "dryden", "length_scale_m": [1, 0, 1]}}, "gust.length_scale_m[1]"),
+        ({"gust": {"model": "dryden", "axis_ned": [0, 0, 1]}}, "gust.axis_ned"),
     ],
 )
 def test_that_bad_wind_fields_are_named(config, field):
     with pytest.raises(PlantConfigError) as exc:
         wind_from_config(config, np.random.default_rng(0))
     assert exc.value.field == field
-    assert field in str(exc.value)
+    assert str(exc.value).startswith(f"wind: {field}: ")
