@@ -25,13 +25,16 @@ FRD body.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Annotated, Protocol, runtime_checkable
 
 import numpy as np
+from pydantic import ConfigDict, Field
 
+from core.config import FiniteFloat, validate
+from core.config import NonNegativeFloat as NonNeg
+from core.config import PositiveFloat as Pos
 from links.frames import quat_to_dcm, thesis_to_ned
 from sitl_plant.errors import PlantConfigError
 from sitl_plant.model import PlantModel, Truth
@@ -108,86 +111,60 @@ class _RateGate:
 
 
 # ---- configs ---------------------------------------------------------------------------------
+# Field types carry the constraints (``Pos``: a finite number > 0, ``NonNeg``: >= 0); the
+# mappings are validated by ``config_from_dict`` (pydantic, ``core.config``).
+_FORBID = ConfigDict(extra="forbid")
+Vec3 = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+
+
 @dataclass(frozen=True)
 class ImuConfig:
-    rate_hz: float = 1000.0
-    gyro_noise_rad_s: float = 0.005
-    gyro_bias_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    gyro_bias_walk_rad_s_per_sqrt_s: float = 0.0
-    accel_noise_mps2: float = 0.05
-    accel_bias_mps2: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    accel_bias_walk_mps2_per_sqrt_s: float = 0.0
+    __pydantic_config__ = _FORBID
+
+    rate_hz: Pos = 1000.0
+    gyro_noise_rad_s: NonNeg = 0.005
+    gyro_bias_rad_s: Vec3 = (0.0, 0.0, 0.0)
+    gyro_bias_walk_rad_s_per_sqrt_s: NonNeg = 0.0
+    accel_noise_mps2: NonNeg = 0.05
+    accel_bias_mps2: Vec3 = (0.0, 0.0, 0.0)
+    accel_bias_walk_mps2_per_sqrt_s: NonNeg = 0.0
 
 
 @dataclass(frozen=True)
 class MocapConfig:
-    rate_hz: float = 100.0
-    position_noise_m: float = APPENDIX_D_POSITION_SIGMA_M
-    attitude_noise_rad: float = 1e-3
+    __pydantic_config__ = _FORBID
+
+    rate_hz: Pos = 100.0
+    position_noise_m: NonNeg = APPENDIX_D_POSITION_SIGMA_M
+    attitude_noise_rad: NonNeg = 1e-3
 
 
 @dataclass(frozen=True)
 class MotorSpeedConfig:
-    rate_hz: float = 1000.0
-    noise_rad_s: float = 0.5
+    __pydantic_config__ = _FORBID
+
+    rate_hz: Pos = 1000.0
+    noise_rad_s: NonNeg = 0.5
 
 
 @dataclass(frozen=True)
 class BatteryConfig:
-    rate_hz: float = 10.0
-    n_cells: int = 3
-    capacity_mah: float = 2200.0
-    internal_resistance_ohm: float = 0.045
-    initial_charge_fraction: float = 1.0
-    voltage_noise_v: float = 0.0
+    __pydantic_config__ = _FORBID
 
-
-_VECTOR_FIELDS = {"gyro_bias_rad_s", "accel_bias_mps2"}
-_POSITIVE_FIELDS = {"rate_hz", "capacity_mah", "n_cells"}
-_FRACTION_FIELDS = {"initial_charge_fraction"}
+    rate_hz: Pos = 10.0
+    n_cells: Annotated[int, Field(gt=0)] = 3
+    capacity_mah: Pos = 2200.0
+    internal_resistance_ohm: NonNeg = 0.045
+    initial_charge_fraction: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False,
+                                                    strict=True)] = 1.0
+    voltage_noise_v: NonNeg = 0.0
 
 
 def config_from_dict(cls, d: dict | None, section: str):
-    """A sensor config dataclass from a mapping; bad fields raise ``PlantConfigError``."""
-    d = {} if d is None else d
-    if not isinstance(d, dict):
-        raise PlantConfigError(f"{section}: must be a mapping", section)
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    kwargs = {}
-    for key, value in d.items():
-        if key not in fields:
-            raise PlantConfigError(f"{section}: unknown field {key!r}", key)
-        if key in _VECTOR_FIELDS:
-            if not isinstance(value, list | tuple) or len(value) != 3:
-                raise PlantConfigError(f"{section}: {key} must be a list of 3 numbers", key)
-            vals = [_num(v, section, key) for v in value]
-            kwargs[key] = tuple(vals)
-            continue
-        f = _num(value, section, key)
-        if key in _POSITIVE_FIELDS and f <= 0:
-            raise PlantConfigError(f"{section}: {key} must be > 0, got {f}", key)
-        if key not in _POSITIVE_FIELDS and f < 0:
-            raise PlantConfigError(f"{section}: {key} must be >= 0, got {f}", key)
-        if key in _FRACTION_FIELDS and f > 1:
-            raise PlantConfigError(f"{section}: {key} must be within 0..1, got {f}", key)
-        if key == "n_cells":
-            if f != int(f):
-                raise PlantConfigError(f"{section}: n_cells must be an integer", key)
-            f = int(f)
-        kwargs[key] = f
-    return cls(**kwargs)
-
-
-def _num(value, section: str, key: str) -> float:
-    if isinstance(value, bool):
-        raise PlantConfigError(f"{section}: {key} must be a number, got {value!r}", key)
-    try:
-        f = float(value)
-    except (TypeError, ValueError):
-        raise PlantConfigError(f"{section}: {key} must be a number, got {value!r}", key) from None
-    if not math.isfinite(f):
-        raise PlantConfigError(f"{section}: {key} must be finite", key)
-    return f
+    """A sensor config dataclass from a mapping; bad fields raise ``PlantConfigError``
+    (``section: field: why``)."""
+    return validate(cls, {} if d is None else d, section, error=PlantConfigError,
+                    what=f"{section} section")
 
 
 # ---- readings --------------------------------------------------------------------------------
