@@ -10,11 +10,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, field_validator, model_validator
 
+from core.config import FieldError, FiniteFloat, line_of, read_yaml, validate
 from core.errors import BadInput
-from fnn.configfile import read_yaml
 from fnn.memberships import INPUT_TERMS, OUTPUT_TERMS
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -60,78 +62,102 @@ def _term_index(terms: tuple[str, ...], term: str, what: str) -> int:
         raise RuleTableError(f"no {what} term {term!r} (terms: {', '.join(terms)})") from None
 
 
-def _universe(data: dict, key: str, source: str) -> tuple[float, float]:
-    value = data.get(key)
-    if not isinstance(value, list | tuple) or len(value) != 2:
-        raise RuleTableError(f"{source}: {key} must be a list [lo, hi]")
-    try:
-        lo, hi = float(value[0]), float(value[1])
-    except (TypeError, ValueError):
-        raise RuleTableError(f"{source}: {key} must hold two numbers, got {value!r}") from None
-    if not hi > lo:
-        raise RuleTableError(f"{source}: {key} needs hi > lo, got {value!r}")
-    return lo, hi
+Universe = tuple[FiniteFloat, FiniteFloat]
 
 
-def rule_table_from_dict(data: dict, source: str = "<dict>") -> RuleTable:
-    """Validate a mapping (the YAML document) into a :class:`RuleTable`; errors name the field."""
-    if not isinstance(data, dict):
-        raise RuleTableError(f"{source}: a rule table must be a mapping")
-    terms_in = tuple(str(t) for t in data.get("terms_in", INPUT_TERMS))
-    terms_out = tuple(str(t) for t in data.get("terms_out", OUTPUT_TERMS))
-    if len(set(terms_in)) != len(terms_in) or len(set(terms_out)) != len(terms_out):
-        raise RuleTableError(f"{source}: term names must be unique")
-    if data.get("rows", "e_dot") != "e_dot" or data.get("columns", "e") != "e":
-        raise RuleTableError(f"{source}: rows must be e_dot and columns e")
-    table = data.get("table")
-    if not isinstance(table, dict):
-        raise RuleTableError(f"{source}: table must be a mapping of e_dot term -> row")
-    missing = [t for t in terms_in if t not in table]
-    extra = [str(t) for t in table if t not in terms_in]
-    if missing or extra:
-        what = f"missing row {missing[0]!r}" if missing else f"unknown row {extra[0]!r}"
-        raise RuleTableError(f"{source}: table: {what}")
-    n = len(terms_in)
-    out = np.empty((n, n), dtype=np.int64)
-    for j, row_term in enumerate(terms_in):
-        row = table[row_term]
-        if not isinstance(row, list) or len(row) != n:
-            raise RuleTableError(f"{source}: table row {row_term!r} must list {n} output terms")
-        for i, cell in enumerate(row):
-            if str(cell) not in terms_out:
-                raise RuleTableError(
-                    f"{source}: table row {row_term!r}, column {terms_in[i]!r}: unknown output "
-                    f"term {cell!r}"
-                )
-            out[j, i] = terms_out.index(str(cell))
+class _SeedCell(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    e: str
+    e_dot: str
+    out: str
+
+
+class RuleTableFile(BaseModel):
+    """The schema of a rule-table file (``configs/fnn/table_7_1.yaml``)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: str | None = None
+    inputs: tuple[Literal["e"], Literal["e_dot"]] = ("e", "e_dot")
+    e_universe: Universe
+    e_dot_universe: Universe
+    output_universe: Universe
+    terms_in: list[str] = list(INPUT_TERMS)
+    terms_out: list[str] = list(OUTPUT_TERMS)
+    rows: Literal["e_dot"] = "e_dot"
+    columns: Literal["e"] = "e"
+    table: dict[str, list[str]]
+    seed_cells: list[_SeedCell] = []
+
+    @field_validator("e_universe", "e_dot_universe", "output_universe")
+    @classmethod
+    def _ordered(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if not v[1] > v[0]:
+            raise ValueError(f"needs hi > lo, got {list(v)}")
+        return v
+
+    @model_validator(mode="after")
+    def _complete(self) -> RuleTableFile:
+        terms_in, terms_out = self.terms_in, self.terms_out
+        if len(set(terms_in)) != len(terms_in):
+            raise FieldError("terms_in", "term names must be unique")
+        if len(set(terms_out)) != len(terms_out):
+            raise FieldError("terms_out", "term names must be unique")
+        missing = [t for t in terms_in if t not in self.table]
+        if missing:
+            raise FieldError("table", f"missing row {missing[0]!r}")
+        extra = [t for t in self.table if t not in terms_in]
+        if extra:
+            raise FieldError(f"table.{extra[0]}", f"unknown row {extra[0]!r}")
+        n = len(terms_in)
+        for row_term in terms_in:
+            row = self.table[row_term]
+            if len(row) != n:
+                raise FieldError(f"table.{row_term}", f"row {row_term!r} must list {n} "
+                                 "output terms")
+            for i, cell in enumerate(row):
+                if cell not in terms_out:
+                    raise FieldError(f"table.{row_term}[{i}]", f"column {terms_in[i]!r}: "
+                                     f"unknown output term {cell!r}")
+        return self
+
+
+def rule_table_from_dict(data: dict, source: str = "<dict>", lines=None) -> RuleTable:
+    """Validate a mapping (the YAML document) into a :class:`RuleTable`; errors
+    (``RuleTableError``) name ``source:line: field: why``."""
+    f = validate(RuleTableFile, data, source, lines, RuleTableError, "rule table")
+    terms_in, terms_out = tuple(f.terms_in), tuple(f.terms_out)
+    out = np.array([[terms_out.index(c) for c in f.table[t]] for t in terms_in],
+                   dtype=np.int64)
     out.setflags(write=False)
-    cells = []
-    for k, cell in enumerate(data.get("seed_cells", []) or []):
-        if not isinstance(cell, dict) or not {"e", "e_dot", "out"} <= set(cell):
-            raise RuleTableError(f"{source}: seed_cells[{k}] needs e, e_dot and out")
-        cells.append((str(cell["e"]), str(cell["e_dot"]), str(cell["out"])))
     result = RuleTable(
-        name=str(data.get("name", Path(source).stem)),
+        name=f.name if f.name is not None else Path(source).stem,
         terms_in=terms_in,
         terms_out=terms_out,
-        e_universe=_universe(data, "e_universe", source),
-        e_dot_universe=_universe(data, "e_dot_universe", source),
-        output_universe=_universe(data, "output_universe", source),
+        e_universe=f.e_universe,
+        e_dot_universe=f.e_dot_universe,
+        output_universe=f.output_universe,
         out_index=out,
-        seed_cells=tuple(cells),
+        seed_cells=tuple((c.e, c.e_dot, c.out) for c in f.seed_cells),
     )
-    for e_term, e_dot_term, want in result.seed_cells:
-        got = result.lookup(e_term, e_dot_term)
+    for k, (e_term, e_dot_term, want) in enumerate(result.seed_cells):
+        try:
+            got = result.lookup(e_term, e_dot_term)
+        except RuleTableError as exc:
+            raise RuleTableError.at(source, f"seed_cells[{k}]", str(exc),
+                                    line_of(("seed_cells", k), lines or {})) from None
         if got != want:
-            raise RuleTableError(
-                f"{source}: cell (e={e_term}, e_dot={e_dot_term}) is {got}, "
-                f"but the seed says {want}"
-            )
+            raise RuleTableError.at(source, f"seed_cells[{k}]",
+                                    f"cell (e={e_term}, e_dot={e_dot_term}) is {got}, but the "
+                                    f"seed says {want}", line_of(("seed_cells", k), lines or {}))
     return result
+
+
 
 
 def load_rule_table(path: str | Path | None = None) -> RuleTable:
     """Load a rule table (default ``configs/fnn/table_7_1.yaml``)."""
-    p = Path(path) if path is not None else DEFAULT_TABLE
-    data = read_yaml(p, RuleTableError, "rule table")
-    return rule_table_from_dict(data, source=str(p))
+    data, lines, source = read_yaml(path if path is not None else DEFAULT_TABLE,
+                                    RuleTableError, "rule table")
+    return rule_table_from_dict(data, source, lines)

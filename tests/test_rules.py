@@ -66,7 +66,7 @@ def test_that_a_table_contradicting_the_seed_is_refused(tmp_path):
         (lambda d: d["table"].pop("ZO"), "missing row 'ZO'"),
         (lambda d: d["table"]["SN"].append("M"), "must list 7"),
         (lambda d: d["table"]["SN"].__setitem__(2, "HUGE"), "unknown output term 'HUGE'"),
-        (lambda d: d.__setitem__("e_universe", [1, -1]), "e_universe needs hi > lo"),
+        (lambda d: d.__setitem__("e_universe", [1, -1]), "e_universe: needs hi > lo"),
     ],
 )
 def test_that_malformed_tables_are_refused_naming_the_problem(edit, message):
