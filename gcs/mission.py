@@ -24,6 +24,14 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from core.config import (
+    FieldError,
+    compose_with_lines,
+    dotted,
+    line_of,
+    parse_dotted,
+    validation_field,
+)
 from gcs.errors import BadInputError
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -45,16 +53,15 @@ class MissionError(BadInputError):
         self.why = why
         self.line = line
         where = f"{source}:{line}" if line is not None else source
-        super().__init__(f"{where}: {field}: {why}" if field else f"{where}: {why}")
+        super().__init__(f"{where}: {field}: {why}" if field else f"{where}: {why}", field)
+
+    @classmethod
+    def at(cls, source: str, field: str, why: str, line: int | None = None) -> MissionError:
+        return cls(source, field, why, line)
 
 
-class _FieldError(ValueError):
-    """Raised inside validators to name a field path other than the model's own."""
-
-    def __init__(self, field: str, why: str) -> None:
-        super().__init__(why)
-        self.field = field
-        self.why = why
+#: raised inside validators to name a field path other than the model's own
+_FieldError = FieldError
 
 
 # ---- the schema ----------------------------------------------------------------------------
@@ -226,97 +233,15 @@ class Mission(_Strict):
         return dump_mission(self)
 
 
-# ---- YAML with line numbers ------------------------------------------------------------
-
+# ---- YAML with line numbers and pydantic errors: ``core.config`` (names kept for gcs.sweep) ----
 def _compose_with_lines(text: str, source: str) -> tuple[Any, dict[tuple, int]]:
     """Parse YAML; return (data, {path tuple: 1-based line}) for every key and item."""
-    loader = yaml.SafeLoader(text)
-    try:
-        node = loader.get_single_node()
-        data = loader.construct_document(node) if node is not None else None
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        line = mark.line + 1 if mark is not None else None
-        why = (exc.problem or str(exc)).strip()
-        raise MissionError(source, "", f"invalid YAML: {why}", line) from None
-    except yaml.YAMLError as exc:
-        raise MissionError(source, "", f"invalid YAML: {exc}".splitlines()[0]) from None
-    finally:
-        loader.dispose()
-    lines: dict[tuple, int] = {}
-
-    def walk(n: yaml.Node, path: tuple) -> None:
-        lines.setdefault(path, n.start_mark.line + 1)
-        if isinstance(n, yaml.MappingNode):
-            for k, v in n.value:
-                key = k.value
-                lines[path + (key,)] = k.start_mark.line + 1
-                walk(v, path + (key,))
-        elif isinstance(n, yaml.SequenceNode):
-            for i, item in enumerate(n.value):
-                lines[path + (i,)] = item.start_mark.line + 1
-                walk(item, path + (i,))
-
-    if node is not None:
-        walk(node, ())
-    return data, lines
+    return compose_with_lines(text, source, MissionError)
 
 
-def _dotted(loc: tuple) -> str:
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        else:
-            out += ("." if out else "") + str(part)
-    return out
-
-
-def _parse_dotted(field: str) -> tuple:
-    loc: list = []
-    for chunk in field.replace("]", "").split("."):
-        name, *idx = chunk.split("[")
-        if name:
-            loc.append(name)
-        loc.extend(int(i) for i in idx)
-    return tuple(loc)
-
-
-def _line_of(loc: tuple, lines: dict[tuple, int]) -> int | None:
-    for n in range(len(loc), -1, -1):
-        if loc[:n] in lines:
-            return lines[loc[:n]]
-    return None
-
-
-def _clean_loc(loc: tuple) -> tuple:
-    # pydantic inserts the type name of union members / function validators into locs
-    return tuple(p for p in loc if isinstance(p, int) or not str(p).startswith(
-        ("function-", "tuple[", "nullable[", "union[", "literal[")))
-
-
-def validation_field(exc: ValidationError) -> tuple[tuple, str]:
-    """(location, why) of a pydantic error's first entry, in this module's words (a field
-    error raised by a model validator names its own field); also used for sweep specs."""
-    err = exc.errors()[0]
-    ctx_err = (err.get("ctx") or {}).get("error")
-    if isinstance(ctx_err, _FieldError):
-        loc = tuple(_clean_loc(tuple(err["loc"]))) + _parse_dotted(ctx_err.field)
-        why = ctx_err.why
-    else:
-        loc = _clean_loc(tuple(err["loc"]))
-        why = err["msg"].removeprefix("Value error, ")
-        if err["type"] == "extra_forbidden":
-            why = "unknown field"
-        elif err["type"] == "missing" and loc and isinstance(loc[-1], int):
-            why = f"too few values (item {loc[-1]} missing)"
-            loc = loc[:-1]
-        elif err["type"] == "missing":
-            why = "required field missing"
-    more = len(exc.errors()) - 1
-    if more:
-        why += f" (and {more} more error{'s' if more > 1 else ''})"
-    return loc, why
+_dotted = dotted
+_parse_dotted = parse_dotted
+_line_of = line_of
 
 
 def mission_from_data(data: Any, source: str = "<dict>",
