@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from core.protocols import Controller, OnboardController
 from gcs.errors import BadInputError
 from gcs.estimator import EstimatorConfig, StateEstimator
 from gcs.metrics import FlightLog, Phase, compute_metrics, ground_contact_speed_mps
@@ -141,7 +142,7 @@ def _onboard_name(opts: FlyOptions) -> str:
 
 
 def onboard_controller(name: str, model, params: VehicleParams,
-                       controller_file: Path | None = None):
+                       controller_file: Path | None = None) -> OnboardController:
     """The vehicle's on-board loops (``OnboardController``): the cascaded PID, or the
     fuzzy-neural attitude controller (``fnn.flight.FnnOnboard``) injected into the SITL."""
     if name == "pid":
@@ -157,8 +158,8 @@ def onboard_controller(name: str, model, params: VehicleParams,
 
 
 def make_controller(name: str, model, params: VehicleParams, mode: str,
-                    controller_file: Path | None = None):
-    """The ground controller by name (the ``Controller`` Protocol of ``fnn.controller``)."""
+                    controller_file: Path | None = None) -> Controller:
+    """The ground controller by name (the ``core.protocols.Controller`` Protocol)."""
     if name == "pid":
         from fnn.pid import PidController
 
@@ -382,7 +383,7 @@ class Craft:
     sysid: int
     mission: Mission
     params: VehicleParams
-    controller: object
+    controller: Controller
     station: GroundStation
     out_dir: Path | None
     tlog: TlogWriter | None

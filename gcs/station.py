@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.protocols import Controller
 from gcs.estimator import StateEstimator
 from gcs.metrics import Phase
 from gcs.mission import Mission
@@ -63,7 +64,7 @@ class GroundStation:
     def __init__(
         self,
         mission: Mission,
-        controller,
+        controller: Controller,
         params: VehicleParams,
         config: StationConfig | None = None,
         codec: mv.MavlinkCodec | None = None,
