@@ -18,15 +18,17 @@ import numpy as np
 
 from core.estimate import StateEstimate
 from core.modes import ControlMode, PlantModel
+from core.protocols import OnboardController
 from core.rotations import euler_to_quat
 from core.setpoints import AttitudeTarget
+from core.vehicle import VehicleParams, load_vehicle
 from fnn.mixer import thrust_norm_from_newtons
 from sitl_plant.plant import Plant
 
 RATE_HZ = 250
 
 
-def pitch_response(ctl, w_rad_s: float, model, params,
+def pitch_response(ctl: OnboardController, w_rad_s: float, model, params: VehicleParams,
                    amp_rad: float = math.radians(3.0)) -> complex:
     """Pitch / pitch demand at ``w_rad_s`` (complex: gain and phase); see the module doc."""
     x0 = model.initial_state(params, position_ned_m=(0, 0, -10),
@@ -57,7 +59,6 @@ def pitch_response(ctl, w_rad_s: float, model, params,
 
 
 def main(freqs_rad_s=(1.0, 3.0, 6.0, 12.0, 16.0, 24.0)) -> str:
-    from core.vehicle import load_vehicle
     from fnn.flight import DEFAULT_WEIGHTS, FnnOnboard, load_weights
     from fnn.hierarchy import FnnHierarchy, NetworkBank, load_config
     from fnn.pid import OnboardPid
