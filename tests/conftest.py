@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from sitl_plant.params import load_vehicle
+from core.vehicle import load_vehicle
 
 
 @pytest.fixture(scope="session")

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import PchipInterpolator
 
+from core.vehicle import load_vehicle
 from fnn.compensation import (
     DEFAULT_WEIGHTS,
     SEED_MAX_AVERAGE_ERROR_AFTER_N,
@@ -22,7 +23,6 @@ from fnn.compensation import (
     load_table_6_1,
     train_compensation,
 )
-from sitl_plant.params import load_vehicle
 
 TABLE = load_table_6_1()
 PARAMS = load_vehicle()

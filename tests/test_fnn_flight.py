@@ -65,9 +65,10 @@ def test_that_the_trained_networks_reproduce_the_teacher_they_imitate():
 def test_that_the_run_time_path_never_imports_torch():
     code = ("import sys, numpy as np\n"
             "from fnn.flight import make_fnn_controller\n"
-            "from sitl_plant.params import load_vehicle\n"
+            "from core.vehicle import load_vehicle\n"
             "from sitl_plant.plant import make_model\n"
-            "from sitl_plant.control_types import StateEstimate, PositionTarget\n"
+            "from core.estimate import StateEstimate\n"
+            "from core.setpoints import PositionTarget\n"
             "c = make_fnn_controller(make_model('full'), load_vehicle(), 'offboard-motors')\n"
             "v = c.update(0.0, StateEstimate(0.0, position_ned_m=np.array([0, 0, -1.0])),\n"
             "             PositionTarget(np.array([0, 0, -1.0])))\n"
@@ -143,7 +144,7 @@ def _model():
 
 
 def _params():
-    from sitl_plant.params import load_vehicle
+    from core.vehicle import load_vehicle
 
     return load_vehicle()
 
@@ -176,7 +177,7 @@ def _hierarchy_at_rest():
 
 
 def _step_n(h, target, n=50):
-    from sitl_plant.control_types import StateEstimate
+    from core.estimate import StateEstimate
 
     est = StateEstimate(0.0, position_ned_m=np.array([0.0, 0.0, -1.0]))
     for k in range(n):
@@ -184,7 +185,7 @@ def _step_n(h, target, n=50):
 
 
 def test_that_a_far_set_point_does_not_wind_the_position_integral_up():
-    from sitl_plant.control_types import PositionTarget
+    from core.setpoints import PositionTarget
 
     h, cfg = _hierarchy_at_rest()
     lim = cfg.loops["north"].i_error_max
@@ -199,7 +200,7 @@ def test_that_a_far_set_point_does_not_wind_the_position_integral_up():
 
 
 def test_that_the_position_integral_holds_while_the_reference_accelerates():
-    from sitl_plant.control_types import PositionTarget
+    from core.setpoints import PositionTarget
 
     h, cfg = _hierarchy_at_rest()
     assert cfg.integral_accel_gate_mps2 > 0
@@ -240,7 +241,8 @@ def _random_step(rng, k):
     """A state and a target for step ``k``: mostly near a hover at 3.5 m/s, with far
     set-points, steep attitudes, fast rates (the allocation leaves [0, F_max]) and missing
     position / acceleration references mixed in."""
-    from sitl_plant.control_types import PositionTarget, StateEstimate
+    from core.estimate import StateEstimate
+    from core.setpoints import PositionTarget
 
     wild = rng.random() < 0.2
     q = np.array([1.0, 0.0, 0.0, 0.0]) + rng.normal(0, 0.6 if wild else 0.05, 4)
@@ -259,8 +261,8 @@ def _random_step(rng, k):
 
 @pytest.mark.parametrize("mode", ["offboard-motors", "offboard-attitude"])
 def test_that_the_compiled_step_equals_the_python_reference_over_evolving_sequences(mode):
+    from core.vehicle import load_vehicle
     from fnn.hierarchy import _ST_DESATURATE
-    from sitl_plant.params import load_vehicle
     from sitl_plant.plant import make_model
 
     params = load_vehicle()

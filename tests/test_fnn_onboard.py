@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from fnnutil import pitch_response, torch_net
 
+from core.vehicle import load_vehicle
 from fnn.flight import DEFAULT_WEIGHTS, FnnOnboard, WeightsFileError, load_weights
 from fnn.hierarchy import (
     GROUPS,
@@ -25,7 +26,6 @@ from fnn.pid import OnboardPid
 from fnn.train import save_weights
 from gcs.cli import main
 from gcs.fly import FlyOptions, fly
-from sitl_plant.params import load_vehicle
 from sitl_plant.plant import make_model
 
 SHORT = str(Path(__file__).parent / "data" / "short-hop.yaml")

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from links.frames import euler_to_quat
+from core.rotations import euler_to_quat
+from core.vehicle import load_vehicle
 from sitl_plant import kernels
 from sitl_plant.full import FullModel
 from sitl_plant.integrate import rk4_step
-from sitl_plant.params import load_vehicle
 from sitl_plant.thesis import ThesisModel
 
 P = load_vehicle()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from core.vehicle import load_vehicle
 from fnn.mixer import (
     Mixer,
     MotorLead,
@@ -13,7 +14,6 @@ from fnn.mixer import (
     thrust_norm_from_newtons,
 )
 from sitl_plant.full import rotor_thrust_n
-from sitl_plant.params import load_vehicle
 from sitl_plant.plant import Plant, make_model
 
 PARAMS = load_vehicle()

@@ -11,7 +11,10 @@ import numpy as np
 import pytest
 import yaml
 
-from fnn.controller import Controller
+from core.estimate import StateEstimate
+from core.protocols import Controller, OnboardController
+from core.setpoints import AttitudeTarget, MotorTarget, PositionTarget
+from core.vehicle import load_vehicle
 from fnn.mixer import Mixer
 from fnn.pid import (
     DEFAULT_PID_CONFIG,
@@ -25,14 +28,6 @@ from fnn.pid import (
     loop_margins,
     tilt_rad,
 )
-from sitl_plant.control_types import (
-    AttitudeTarget,
-    MotorTarget,
-    OnboardController,
-    PositionTarget,
-    StateEstimate,
-)
-from sitl_plant.params import load_vehicle
 from sitl_plant.plant import Plant, make_model
 
 PARAMS = load_vehicle()

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from links.frames import euler_to_quat
+from core.rotations import euler_to_quat
+from core.vehicle import REPO_ROOT
 from sitl_plant.full import FullModel
 from sitl_plant.integrate import rk4_step
 from sitl_plant.openloop import run_open_loop
-from sitl_plant.params import REPO_ROOT
 from sitl_plant.plant import Plant, make_model
 from sitl_plant.thesis import ThesisModel
 

@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from core.rotations import quat_angle_between
+from core.vehicle import load_vehicle
 from links.clock import SimClock
-from links.frames import quat_angle_between
 from sitl_plant.errors import PlantConfigError
-from sitl_plant.params import load_vehicle
 from sitl_plant.plant import make_model
 from sitl_plant.sensors import (
     APPENDIX_D_POSITION_SIGMA_M,

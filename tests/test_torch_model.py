@@ -7,10 +7,10 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from links.frames import euler_to_quat  # noqa: E402
+from core.rotations import euler_to_quat  # noqa: E402
+from core.vehicle import load_vehicle  # noqa: E402
 from sitl_plant.full import FullModel  # noqa: E402
 from sitl_plant.integrate import rk4_step  # noqa: E402
-from sitl_plant.params import load_vehicle  # noqa: E402
 from sitl_plant.torch_model import TorchFullModel  # noqa: E402
 
 P = load_vehicle()

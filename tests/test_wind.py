@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.stats import norm
 
+from core.vehicle import load_vehicle
 from sitl_plant.errors import PlantConfigError
-from sitl_plant.params import load_vehicle
 from sitl_plant.plant import Plant, make_model
 from sitl_plant.wind import (
     DrydenConfig,
