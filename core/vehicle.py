@@ -178,8 +178,6 @@ class VehicleParams:
 
 
 _D = {f.name: f.default for f in dataclasses.fields(VehicleParams)}
-#: fields of VehicleParams that a vehicle file does not set
-_NOT_IN_FILE = ("has_motor_lag", "yaw_sign", "extra")
 
 
 class VehicleFile(BaseModel):
@@ -217,9 +215,6 @@ class VehicleFile(BaseModel):
     thrust_correction_n: tuple[(FiniteFloat,) * 16] = _D["thrust_correction_n"]  # type: ignore[valid-type]
     thrust_correction_range_rad_s: tuple[FiniteFloat, FiniteFloat] = \
         _D["thrust_correction_range_rad_s"]
-
-
-assert set(VehicleFile.model_fields) == set(_D) - set(_NOT_IN_FILE), "VehicleFile out of date"
 
 
 def params_from_dict(data, source: str = "<dict>", lines=None,

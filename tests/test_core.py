@@ -4,6 +4,7 @@ bad-input error is a BadInput, and the run-time controllers import no simulator 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import subprocess
 import sys
@@ -38,6 +39,13 @@ def test_that_the_vehicle_file_loads_to_table_4_1():
     p = load_vehicle()
     for r in rows:
         assert getattr(p, TABLE_4_1[r["symbol"]]) == float(r["value"]), r["symbol"]
+
+
+def test_that_the_vehicle_file_schema_has_every_field_of_the_params():
+    from core.vehicle import VehicleFile
+
+    fields = {f.name for f in dataclasses.fields(VehicleParams)}
+    assert set(VehicleFile.model_fields) == fields - {"extra", "has_motor_lag", "yaw_sign"}
 
 
 def test_that_vehicle_params_round_trip_through_a_file(tmp_path: Path):
@@ -146,6 +154,34 @@ def test_that_the_fnn_config_reads_as_before():
         assert vars(cfg.onboard_loops[name]) == spec
     assert cfg.onboard_motor_tau_c_s == raw["onboard"]["motor_tau_c_s"]
     assert cfg.adaptation == raw["adaptation"]
+
+
+def test_that_a_bad_link_profile_names_its_line(tmp_path):
+    from links.errors import LinkProfileError
+    from links.profiles import load_profile
+
+    f = tmp_path / "p.yaml"
+    f.write_text("name: p\nboth:\n  latency_ms: 5\n  loss: 1.5\n")
+    with pytest.raises(LinkProfileError) as info:
+        load_profile(f)
+    assert str(info.value) == f"{f}:4: both.loss: Input should be less than or equal to 1"
+    # a direction inherits both's fields; a check across them names the direction's field
+    f.write_text("name: p\nboth:\n  reorder: 0.1\nuplink:\n  reorder_delay_ms: 5\n")
+    with pytest.raises(LinkProfileError, match=rf"^{f}:2: both.reorder_delay_ms: must be > 0"):
+        load_profile(f)
+
+
+def test_that_a_bad_rule_table_cell_names_its_line(tmp_path):
+    from fnn.rules import DEFAULT_TABLE, RuleTableError, load_rule_table
+
+    text = DEFAULT_TABLE.read_text().replace("  SN: [ VB,   B,   S,", "  SN: [ VB,   B,   HUGE,")
+    f = tmp_path / "t.yaml"
+    f.write_text(text)
+    with pytest.raises(RuleTableError) as info:
+        load_rule_table(f)
+    line = _line_of(text, "HUGE")
+    assert str(info.value) == (f"{f}:{line}: table.SN[2]: column 'SN': unknown output term "
+                               "'HUGE'")
 
 
 def test_that_load_model_works_on_any_pydantic_model(tmp_path):
