@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from fnnutil import pitch_response, torch_net
 
+from core.vehicle import load_vehicle
 from fnn.flight import DEFAULT_WEIGHTS, FnnOnboard, WeightsFileError, load_weights
 from fnn.hierarchy import (
     GROUPS,
@@ -25,7 +26,6 @@ from fnn.pid import OnboardPid
 from fnn.train import save_weights
 from gcs.cli import main
 from gcs.fly import FlyOptions, fly
-from sitl_plant.params import load_vehicle
 from sitl_plant.plant import make_model
 
 SHORT = str(Path(__file__).parent / "data" / "short-hop.yaml")
@@ -88,7 +88,7 @@ def test_that_a_weights_file_without_onboard_networks_is_refused_on_board(tmp_pa
 
 
 @pytest.mark.parametrize(("change", "field"), [
-    (lambda d: d["onboard"]["loops"].pop("yaw"), "onboard.loops.yaw is missing"),
+    (lambda d: d["onboard"]["loops"].pop("yaw"), "onboard.loops.yaw: required field missing"),
     (lambda d: d["onboard"]["loops"].update(throttle={}), "onboard.loops.throttle"),
     (lambda d: d["onboard"].update(rate_hz=0), "onboard.rate_hz"),
     (lambda d: d["onboard"]["loops"]["roll"].update(kp=-1), "onboard.loops.roll.kp"),
