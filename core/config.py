@@ -21,10 +21,10 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
-import yaml
 from pydantic import BaseModel, Field, TypeAdapter, ValidationError
 
 from core.errors import BadInput
+from core.yamlsafe import MAX_BYTES, YamlError, parse_yaml
 
 M = TypeVar("M")
 
@@ -49,40 +49,15 @@ class FieldError(ValueError):
 
 
 # ---- YAML with line numbers -------------------------------------------------------------------
-def compose_with_lines(text: str, source: str, error: type[BadInput] = ConfigError
+def compose_with_lines(text: str | bytes, source: str, error: type[BadInput] = ConfigError
                        ) -> tuple[Any, dict[tuple, int]]:
-    """Parse YAML text (safe loader); return ``(data, {path tuple: 1-based line})`` for every
-    key and list item.  Invalid YAML raises ``error`` with the line of the problem."""
-    loader = yaml.SafeLoader(text)
+    """Parse YAML strictly (:mod:`core.yamlsafe`: no aliases, bounded depth and size, no
+    duplicate keys, UTF-8, finite numbers); return ``(data, {path tuple: 1-based line})`` for
+    every key and list item.  Anything refused raises ``error`` with the line of the problem."""
     try:
-        node = loader.get_single_node()
-        data = loader.construct_document(node) if node is not None else None
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        line = mark.line + 1 if mark is not None else None
-        why = " ".join((exc.problem or str(exc)).split())
-        raise error.at(source, "", f"invalid YAML: {why}", line) from None
-    except yaml.YAMLError as exc:
-        raise error.at(source, "", f"invalid YAML: {exc}".splitlines()[0]) from None
-    finally:
-        loader.dispose()
-    lines: dict[tuple, int] = {}
-
-    def walk(n: yaml.Node, path: tuple) -> None:
-        lines.setdefault(path, n.start_mark.line + 1)
-        if isinstance(n, yaml.MappingNode):
-            for k, v in n.value:
-                key = k.value
-                lines[path + (key,)] = k.start_mark.line + 1
-                walk(v, path + (key,))
-        elif isinstance(n, yaml.SequenceNode):
-            for i, item in enumerate(n.value):
-                lines[path + (i,)] = item.start_mark.line + 1
-                walk(item, path + (i,))
-
-    if node is not None:
-        walk(node, ())
-    return data, lines
+        return parse_yaml(text, source)
+    except YamlError as exc:
+        raise error.at(source, "", exc.why, exc.line) from None
 
 
 # ---- pydantic errors in the project's words ---------------------------------------------------
@@ -186,10 +161,12 @@ def read_yaml(path: str | Path, error: type[BadInput] = ConfigError,
     if not p.is_file():
         raise error.at(source, "", f"{what} not found")
     try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise error.at(source, "", f"cannot read {what}: {exc}".splitlines()[0]) from None
-    data, lines = compose_with_lines(text, source, error)
+        if p.stat().st_size > MAX_BYTES:
+            raise error.at(source, "", f"{what} is larger than {MAX_BYTES} bytes")
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise error.at(source, "", f"cannot read {what}: {exc.strerror or exc}") from None
+    data, lines = compose_with_lines(raw, source, error)
     return data, lines, source
 
 

@@ -103,16 +103,21 @@ def _check_numbers(node: yaml.Node, value: Any, source: str, allow_nonfinite: bo
 
 def _walk(node: yaml.Node, data: Any, path: tuple, lines: dict[tuple, int], source: str,
           allow_nonfinite: bool) -> None:
-    lines[path] = node.start_mark.line + 1
+    """Record the line of every key (a mapping entry's line is its key's) and list item, and
+    check every scalar number."""
+    lines.setdefault(path, node.start_mark.line + 1)
     if isinstance(node, yaml.MappingNode) and isinstance(data, dict):
         for key_node, value_node in node.value:
             if not isinstance(key_node, yaml.ScalarNode):
                 continue
             key = _scalar(key_node)
+            _check_numbers(key_node, key, source, allow_nonfinite)
             if key in data:
+                lines[path + (key,)] = key_node.start_mark.line + 1
                 _walk(value_node, data[key], path + (key,), lines, source, allow_nonfinite)
     elif isinstance(node, yaml.SequenceNode) and isinstance(data, list):
         for i, (child, value) in enumerate(zip(node.value, data, strict=False)):
+            lines[path + (i,)] = child.start_mark.line + 1
             _walk(child, value, path + (i,), lines, source, allow_nonfinite)
     elif isinstance(node, yaml.ScalarNode):
         _check_numbers(node, data, source, allow_nonfinite)
