@@ -69,3 +69,16 @@ def swarm(
     _emit(bench_swarm(seconds=seconds, max_count=max_count, count=count,
                       switch_interval_ms=switch_interval_ms or None, layout=layout,
                       compare=compare, repeats=repeats), as_json)
+
+
+@app.command("vehicle")
+def vehicle(
+    repeats: int = typer.Option(5, "--repeats", min=1),
+    ticks: int = typer.Option(500, "--ticks", min=10, help="on-board ticks per run"),
+    as_json: bool = typer.Option(False, "--json"),
+) -> None:
+    """The SITL vehicle's per-tick cost by phase, and the codec's hot messages vs pymavlink."""
+    from gcs.bench_vehicle import bench_codec, bench_vehicle
+
+    _emit({"vehicle": bench_vehicle(repeats=repeats, ticks=ticks),
+           "codec": bench_codec(repeats=repeats)}, as_json)

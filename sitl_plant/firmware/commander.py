@@ -1,0 +1,300 @@
+"""The commander: arming, flight modes, supervision (failsafe, takeoff / land, touchdown, AUTO
+MISSION progress), the landed state and the target the on-board controller flies.
+
+Modes are PX4's (``FlightMode``: custom_mode = main << 16 | sub << 24, autopilot
+MAV_AUTOPILOT_PX4) so that MAVSDK decodes them.  The commander reads the vehicle through
+callables (``truth``, ``ground_down_m``, the parameters' ``param``), the offboard setpoint
+through ``Offboard`` and the mission through ``MissionServer``; it writes through ``status``
+(STATUSTEXT).  Pre-arm checks and a state guard (later) belong in ``cmd_arm_disarm`` /
+``set_mode``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from enum import Enum
+
+import numpy as np
+
+from links import mavlink as mv
+from sitl_plant.control_types import PositionTarget, Target
+from sitl_plant.firmware.commands import (
+    ACCEPTED,
+    DENIED,
+    CommandResult,
+    CommandServer,
+    finite,
+)
+from sitl_plant.firmware.missions import MissionServer, StepKind
+from sitl_plant.firmware.offboard import Offboard
+from sitl_plant.model import Truth
+
+FORCE_DISARM_MAGIC = 21196.0
+GROUND_TOLERANCE_M = 0.05
+TOUCHDOWN_HOLD_S = 0.5
+TAKEOFF_SPEED_MPS = 1.0
+#: AUTO LAND descends towards this far below the ground (it disarms on touchdown first)
+LAND_GOAL_BELOW_GROUND_M = 1.0
+
+
+class FlightMode(Enum):
+    """The vehicle's modes and their PX4 encoding (main mode, sub mode)."""
+
+    POSCTL = (3, 0)
+    OFFBOARD = (6, 0)
+    AUTO_TAKEOFF = (4, 2)
+    AUTO_LOITER = (4, 3)
+    AUTO_MISSION = (4, 4)
+    AUTO_LAND = (4, 6)
+
+    @property
+    def custom_mode(self) -> int:
+        main, sub = self.value
+        return (main << 16) | (sub << 24)
+
+    @classmethod
+    def from_px4(cls, main: int, sub: int) -> FlightMode | None:
+        for m in cls:
+            if m.value == (main, sub):
+                return m
+        if main == 4 and sub == 0:
+            return cls.AUTO_LOITER
+        return None
+
+
+class Commander:
+    def __init__(self, counters: dict[str, int], now_s: Callable[[], float],
+                 status: Callable[[int, str], None], param: Callable[[str], float],
+                 truth: Callable[[], Truth],
+                 ground_down_m: Callable[[], float], home_alt_m: float, offboard: Offboard,
+                 missions: MissionServer, on_arm: Callable[[], None] = lambda: None,
+                 offboard_on_setpoint: bool = False,
+                 hold_ned_m: np.ndarray | None = None) -> None:
+        self.counters = counters
+        self._now_s = now_s
+        self._status = status
+        self._param = param
+        self._truth = truth
+        self._ground_down_m = ground_down_m
+        self.home_alt_m = float(home_alt_m)
+        self.offboard = offboard
+        self.missions = missions
+        self._on_arm = on_arm
+        self.offboard_on_setpoint = offboard_on_setpoint
+        self.armed = False
+        self.mode = FlightMode.POSCTL
+        self.failsafe = False
+        self.hold_ned_m = np.zeros(3) if hold_ned_m is None else np.array(hold_ned_m, float)
+        self.hold_yaw_rad = 0.0
+        self._ramp_start_t = 0.0
+        self._ramp_start_down_m = 0.0
+        self._goal_down_m = 0.0
+        self._touchdown_since: float | None = None
+
+    def register_commands(self, commands: CommandServer) -> None:
+        commands.register(mv.MAV_CMD_COMPONENT_ARM_DISARM, self.cmd_arm_disarm)
+        commands.register(mv.MAV_CMD_NAV_TAKEOFF, self.cmd_takeoff)
+        commands.register(mv.MAV_CMD_NAV_LAND, self.cmd_land)
+        commands.register(mv.MAV_CMD_DO_SET_MODE, self.cmd_set_mode)
+        commands.register(mv.MAV_CMD_MISSION_START, self.cmd_mission_start)
+
+    # ---- state as reported ---------------------------------------------------------------------
+    @property
+    def landed(self) -> bool:
+        t = self._truth()
+        return bool(t.position_ned_m[2] >= self._ground_down_m() - GROUND_TOLERANCE_M
+                    and abs(t.velocity_ned_mps[2]) < 0.3)
+
+    @property
+    def reported_mode(self) -> FlightMode:
+        """The mode in HEARTBEAT: AUTO_LAND while a failsafe descent is active."""
+        return FlightMode.AUTO_LAND if self.failsafe else self.mode
+
+    @property
+    def mission_active(self) -> bool:
+        return self.mode is FlightMode.AUTO_MISSION
+
+    def base_mode(self) -> int:
+        bm = mv.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mv.MAV_MODE_FLAG_STABILIZE_ENABLED
+        if self.armed:
+            bm |= mv.MAV_MODE_FLAG_SAFETY_ARMED
+        if self.mode is FlightMode.OFFBOARD or self.mode.value[0] == 4:
+            bm |= mv.MAV_MODE_FLAG_GUIDED_ENABLED | (
+                mv.MAV_MODE_FLAG_AUTO_ENABLED if self.mode.value[0] == 4 else 0)
+        return bm
+
+    def system_status(self) -> int:
+        if self.failsafe:
+            return mv.MAV_STATE_CRITICAL
+        return mv.MAV_STATE_ACTIVE if self.armed else mv.MAV_STATE_STANDBY
+
+    def landed_state(self, volts: np.ndarray, hover_voltage_v: float) -> int:
+        if self.mode is FlightMode.AUTO_TAKEOFF and self.armed:
+            return mv.MAV_LANDED_STATE_TAKEOFF
+        landed = self.landed
+        if landed and (not self.armed or volts.sum() < 4 * 0.8 * hover_voltage_v):
+            return mv.MAV_LANDED_STATE_ON_GROUND
+        if self.armed and (self.mode is FlightMode.AUTO_LAND or self.failsafe):
+            return mv.MAV_LANDED_STATE_LANDING
+        return mv.MAV_LANDED_STATE_ON_GROUND if landed else mv.MAV_LANDED_STATE_IN_AIR
+
+    # ---- what the on-board controller flies ----------------------------------------------------
+    def active_target(self, t: float) -> Target | None:
+        if self.failsafe:
+            return PositionTarget(None, np.array([0.0, 0.0, self._param("COM_OBL_DESC")]),
+                                  self.hold_yaw_rad)
+        if self.mode is FlightMode.OFFBOARD:
+            return self.offboard.setpoint
+        if self.mode in (FlightMode.AUTO_TAKEOFF, FlightMode.AUTO_LAND):
+            takeoff = self.mode is FlightMode.AUTO_TAKEOFF
+            speed = TAKEOFF_SPEED_MPS if takeoff else self._param("MPC_LAND_SPEED")
+            sign = -1.0 if takeoff else 1.0
+            down = self._ramp_start_down_m + sign * speed * (t - self._ramp_start_t)
+            down = max(down, self._goal_down_m) if sign < 0 else min(down, self._goal_down_m)
+            vel = 0.0 if down == self._goal_down_m else sign * speed
+            pos = np.array([self.hold_ned_m[0], self.hold_ned_m[1], down])
+            return PositionTarget(pos, np.array([0.0, 0.0, vel]), self.hold_yaw_rad)
+        return PositionTarget(self.hold_ned_m.copy(), np.zeros(3), self.hold_yaw_rad)
+
+    # ---- supervision -------------------------------------------------------------------------
+    def supervise(self, t: float) -> None:
+        if not self.armed:
+            self.failsafe = False
+            return
+        tr = self._truth()
+        if (self.mode is FlightMode.OFFBOARD and not self.failsafe
+                and not self.offboard.fresh(t, self._param("COM_OF_LOSS_T"))):
+            self.failsafe = True
+            self.counters["failsafe_events"] += 1
+            self.hold_yaw_rad = float(tr.euler_rad[2])
+            self._status(mv.MAV_SEVERITY_CRITICAL, "Failsafe: setpoints lost, descending")
+        if self.mode is FlightMode.AUTO_TAKEOFF:
+            if abs(tr.position_ned_m[2] - self._goal_down_m) < 0.15:
+                self.hold_ned_m = np.array([self.hold_ned_m[0], self.hold_ned_m[1],
+                                            self._goal_down_m])
+                self.set_mode(FlightMode.AUTO_LOITER, t, keep_hold=True)
+                self._status(mv.MAV_SEVERITY_INFO, "Takeoff complete")
+        elif self.mode is FlightMode.AUTO_MISSION:
+            step = self.missions.progress(tr.position_ned_m)
+            if step.kind is StepKind.FINISHED:
+                self.set_mode(FlightMode.AUTO_LOITER, t)
+            elif step.kind is StepKind.LAND:
+                self.set_mode(FlightMode.AUTO_LAND, t)
+            elif step.kind is StepKind.GOTO:
+                self.hold_ned_m = step.target_ned_m
+        if self.mode is FlightMode.AUTO_LAND or self.failsafe:
+            if self.landed:
+                if self._touchdown_since is None:
+                    self._touchdown_since = t
+                elif t - self._touchdown_since >= TOUCHDOWN_HOLD_S:
+                    self.disarm("Landed, disarmed")
+            else:
+                self._touchdown_since = None
+
+    def disarm(self, why: str) -> None:
+        self.armed = False
+        self.failsafe = False
+        self._touchdown_since = None
+        if self.mode in (FlightMode.AUTO_LAND, FlightMode.AUTO_TAKEOFF, FlightMode.AUTO_MISSION):
+            self.mode = FlightMode.AUTO_LOITER
+        self._status(mv.MAV_SEVERITY_INFO, why)
+
+    def set_mode(self, mode: FlightMode, t: float, keep_hold: bool = False) -> None:
+        if not keep_hold:
+            tr = self._truth()
+            self.hold_ned_m = np.array(tr.position_ned_m, dtype=float)
+            self.hold_yaw_rad = float(tr.euler_rad[2])
+        self._touchdown_since = None
+        if mode is FlightMode.AUTO_LAND:
+            self._start_ramp(t, self._ground_down_m() + LAND_GOAL_BELOW_GROUND_M)
+        self.mode = mode
+        self.failsafe = False
+
+    def _start_ramp(self, t: float, goal_down_m: float) -> None:
+        self._ramp_start_t = t
+        self._ramp_start_down_m = float(self._truth().position_ned_m[2])
+        self._goal_down_m = float(goal_down_m)
+
+    # ---- events from the other services --------------------------------------------------------
+    def on_setpoint(self, target: Target, t: float) -> None:
+        """An offboard setpoint was accepted: it clears a failsafe, and with
+        ``offboard_on_setpoint`` switches an armed POSCTL / LOITER vehicle to OFFBOARD."""
+        if self.failsafe and self.mode is FlightMode.OFFBOARD:
+            self.failsafe = False
+            self._touchdown_since = None
+            self._status(mv.MAV_SEVERITY_INFO, "Setpoints regained, failsafe cleared")
+        if (self.offboard_on_setpoint and self.armed
+                and self.mode in (FlightMode.POSCTL, FlightMode.AUTO_LOITER)):
+            self.set_mode(FlightMode.OFFBOARD, t)
+
+    def on_mission_cleared(self) -> None:
+        """The mission was cleared: AUTO MISSION falls back to LOITER."""
+        if self.mode is FlightMode.AUTO_MISSION:
+            self.set_mode(FlightMode.AUTO_LOITER, self._now_s())
+
+    # ---- commands ----------------------------------------------------------------------------
+    def cmd_arm_disarm(self, p: list[float], t: float) -> CommandResult:
+        if not finite(p[0]):
+            return DENIED
+        if p[0] >= 0.5:
+            if not self.armed:
+                if self.mode is FlightMode.OFFBOARD and not self.offboard.fresh(
+                        t, self._param("COM_OF_LOSS_T")):
+                    return DENIED
+                self.armed = True
+                self._on_arm()
+                if self.mode is FlightMode.OFFBOARD:
+                    self.hold_ned_m = np.array(self._truth().position_ned_m, dtype=float)
+                else:
+                    self.set_mode(self.mode if self.mode is not FlightMode.AUTO_LAND
+                                  else FlightMode.AUTO_LOITER, t)
+                self._status(mv.MAV_SEVERITY_INFO, "Armed")
+            return ACCEPTED
+        if self.armed and not self.landed and p[1] != FORCE_DISARM_MAGIC:
+            return DENIED
+        if self.armed:
+            self.disarm("Disarmed")
+        return ACCEPTED
+
+    def cmd_takeoff(self, p: list[float], t: float) -> CommandResult:
+        if not self.armed:
+            return CommandResult(mv.MAV_RESULT_TEMPORARILY_REJECTED)
+        alt = p[6]
+        rel = (alt - self.home_alt_m) if finite(alt) else self._param("MIS_TAKEOFF_ALT")
+        if not (0.1 <= rel <= 1000.0):
+            return DENIED
+        self.set_mode(FlightMode.AUTO_TAKEOFF, t)
+        self._start_ramp(t, -rel)
+        return ACCEPTED
+
+    def cmd_land(self, p: list[float], t: float) -> CommandResult:
+        if not self.armed:
+            return DENIED
+        self.set_mode(FlightMode.AUTO_LAND, t)
+        return ACCEPTED
+
+    def cmd_mission_start(self, p: list[float], t: float) -> CommandResult:
+        if not self.missions.mission or not self.armed:
+            return DENIED
+        self.set_mode(FlightMode.AUTO_MISSION, t)
+        return ACCEPTED
+
+    def cmd_set_mode(self, p: list[float], t: float) -> CommandResult:
+        if not finite(p[0], p[1], p[2]) or not int(p[0]) & mv.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return DENIED
+        mode = FlightMode.from_px4(int(p[1]), int(p[2]))
+        if mode is None or mode is FlightMode.AUTO_TAKEOFF and not self.armed:
+            return DENIED
+        if mode is self.mode and not self.failsafe:
+            return ACCEPTED
+        if mode is FlightMode.OFFBOARD and (
+            self.offboard.setpoint is None
+            or not self.offboard.fresh(t, self._param("COM_OF_LOSS_T"))
+        ):
+            return DENIED
+        if mode is FlightMode.AUTO_MISSION and not self.missions.mission:
+            return DENIED
+        self.set_mode(mode, t)
+        if mode is FlightMode.AUTO_TAKEOFF:
+            self._start_ramp(t, -self._param("MIS_TAKEOFF_ALT"))
+        return ACCEPTED
