@@ -16,8 +16,9 @@ Every run starts from the same state, hovering at 1 m (reset before each run, as
 ``gcs.bench_plant`` does: a vehicle resting on the ground slows the arithmetic down).
 
 ``bench_codec`` times encoding the hot telemetry messages and decoding the hot uplink messages,
-pymavlink (``MavlinkCodec.pack`` / ``decode``) against the codec's fast path when it has one
-(``MavlinkCodec.pack_fast`` / ``decode``), side by side, in us per message (medians).
+pymavlink (``MavlinkCodec.pack_pymavlink`` / ``decode_pymavlink``) against the codec's fast
+path (``MavlinkCodec.pack`` / ``decode``; on a codec without one, ``pack`` / ``decode``
+alone), side by side, in us per message (medians).
 ``perf_counter`` here measures the benchmark; it is not a simulation clock.
 """
 
@@ -187,14 +188,17 @@ def _time_us(fn, n: int, repeats: int) -> float:
 def bench_codec(repeats: int = 5, n: int = 2000) -> dict:
     rng = np.random.default_rng(0)
     codec = mv.MavlinkCodec(1, 1)
-    fast = getattr(codec, "pack_fast", None)
+    slow = getattr(codec, "pack_pymavlink", None)
     encode: dict = {}
     for name, fields in _hot_messages(rng).items():
-        row = {"pymavlink_us": _time_us(lambda n_=name, f_=fields: codec.pack(n_, **f_), n,
-                                        repeats)}
-        if fast is not None:
-            row["fast_us"] = _time_us(lambda n_=name, f_=fields: fast(n_, **f_), n, repeats)
-            row["ratio"] = row["pymavlink_us"] / row["fast_us"]
+        if slow is None:  # a codec without a fast path: pack is pymavlink's
+            encode[name] = {"pymavlink_us": _time_us(
+                lambda n_=name, f_=fields: codec.pack(n_, **f_), n, repeats)}
+            continue
+        row = {"pymavlink_us": _time_us(lambda n_=name, f_=fields: slow(n_, **f_), n, repeats),
+               "fast_us": _time_us(lambda n_=name, f_=fields: codec.pack(n_, **f_), n,
+                                   repeats)}
+        row["ratio"] = row["pymavlink_us"] / row["fast_us"]
         encode[name] = row
     decode: dict = {}
     ref = mv.MavlinkCodec(1, 1)

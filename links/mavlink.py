@@ -17,6 +17,14 @@ environment variable is read.
   epoch, e.g. ``RealTimeClock.wall_time_s``) so it follows the wall clock as the spec asks.
   Verification is done here rather than by pymavlink, whose check records a stream's timestamp
   before checking the signature (so one forged frame could lock a stream out).
+* A fast path (``WireLayout``): ``pack`` and ``decode`` pack / unpack the payload with one
+  precompiled ``struct.Struct`` per message (pymavlink's own wire format and CRC extra), build
+  the MAVLink 2 header and the X.25 CRC here (``x25_crc``: stdlib ``binascii``), and skip
+  pymavlink's per-byte parser.  It covers unsigned frames of messages without char arrays; the
+  rest (signing, MAVLink 1, char arrays, anything malformed) takes pymavlink's path, so the
+  bytes and the counters are the same either way (``tests/test_mavlink_fast.py`` compares them
+  over random field values).  ``pack_pymavlink`` / ``decode_pymavlink`` are the reference
+  paths (``gcs bench vehicle`` times both).
 * ``FrameSplitter`` cuts a byte stream (serial) into whole v1/v2 frames by their length fields,
   without checking CRCs.
 * ``message_to_dict`` gives a JSON-able dict (bytes -> list of ints, non-finite floats -> None).
@@ -26,8 +34,11 @@ environment variable is read.
 
 from __future__ import annotations
 
+import binascii
 import hashlib
+import inspect
 import math
+import operator
 import struct
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -186,6 +197,111 @@ def message_to_dict(msg: MavlinkMessage, with_header: bool = True) -> dict:
     return d
 
 
+# ---- the fast path ---------------------------------------------------------------------------
+_REV8 = bytes(int(f"{i:08b}"[::-1], 2) for i in range(256))
+_HEADER_V2 = struct.Struct("<BBBBBBBHB")
+_CRC = struct.Struct("<H")
+
+
+def x25_crc(data: bytes, crc: int = 0xFFFF) -> int:
+    """MAVLink's X.25 checksum (CRC-16/MCRF4XX: the CCITT polynomial, reflected, init 0xFFFF)
+    of ``data``.  ``binascii.crc_hqx`` computes the unreflected CCITT CRC in C; the reflected
+    CRC of a message is the bit-reversed unreflected CRC of its bit-reversed bytes."""
+    r = binascii.crc_hqx(data.translate(_REV8), (_REV8[crc & 0xFF] << 8) | _REV8[crc >> 8])
+    return (_REV8[r & 0xFF] << 8) | _REV8[r >> 8]
+
+
+@dataclass(frozen=True)
+class WireLayout:
+    """How one message class goes on the wire (from the dialect: field order, types, arrays,
+    CRC extra), for packing and unpacking without building pymavlink objects on the way out."""
+
+    cls: type
+    msg_id: int
+    crc_extra: bytes
+    struct: struct.Struct
+    #: declared-order field names; wire order as (name, array length or 0)
+    names: frozenset
+    wire: tuple
+    defaults: dict
+    #: for decoding: per declared field, (first wire value, array length or 0)
+    unpack_plan: tuple
+    id_tail: bytes
+    #: the wire-order values of a complete field dict, in C
+    getter: Callable
+    #: wire-order positions of the array fields, with their lengths
+    arrays: tuple
+
+    @classmethod
+    def of(cls, msg_cls) -> WireLayout | None:
+        """The layout of ``msg_cls``, or None when it has char arrays (pymavlink's path)."""
+        if "s" in msg_cls.unpacker.format or "c" in msg_cls.unpacker.format:
+            return None
+        lengths = list(msg_cls.array_lengths)
+        wire = tuple((n, lengths[i]) for i, n in enumerate(msg_cls.ordered_fieldnames))
+        sig = inspect.signature(msg_cls.__init__)
+        defaults = {k: p.default for k, p in sig.parameters.items()
+                    if p.default is not inspect.Parameter.empty}
+        len_map = [max(1, n) for n in lengths]
+        plan = []
+        for order in msg_cls.orders:
+            tip = sum(len_map[:order])
+            plan.append((tip, lengths[order]))
+        mid = int(msg_cls.id)
+        names = [n for n, _ in wire]
+        getter = operator.itemgetter(*names) if len(names) > 1 else (
+            lambda d, k=names[0]: (d[k],))
+        arrays = tuple((i, n) for i, (_, n) in enumerate(wire) if n)
+        return cls(msg_cls, mid, bytes([msg_cls.crc_extra]), msg_cls.unpacker,
+                   frozenset(msg_cls.fieldnames), wire, defaults, tuple(plan),
+                   struct.pack("<HB", mid & 0xFFFF, mid >> 16), getter, arrays)
+
+    def payload(self, fields: dict) -> bytes:
+        """The payload of a message with ``fields`` (raises as pymavlink would: KeyError for
+        a missing field, struct.error / TypeError / IndexError for a bad value)."""
+        try:
+            values = self.getter(fields)
+        except KeyError:  # extension fields left out: their defaults
+            values = tuple(fields[n] if n in fields else self.defaults[n] for n, _ in self.wire)
+        if not self.arrays:
+            return self.struct.pack(*values)
+        flat: list = []
+        start = 0
+        for i, n in self.arrays:
+            flat.extend(values[start:i])
+            v = values[i]
+            flat.extend([v[k] for k in range(n)])
+            start = i + 1
+        flat.extend(values[start:])
+        return self.struct.pack(*flat)
+
+    def message(self, payload: bytes):
+        """A pymavlink message object of the payload (zero-padded / cut to the full size)."""
+        size = self.struct.size
+        if len(payload) < size:
+            payload = payload + bytes(size - len(payload))
+        t = self.struct.unpack(payload[:size])
+        args = [t[tip] if n == 0 else list(t[tip:tip + n]) for tip, n in self.unpack_plan]
+        return self.cls(*args)
+
+
+_LAYOUTS_BY_NAME: dict[str, WireLayout | None] = {}
+_LAYOUTS_BY_ID: dict[int, WireLayout | None] = {}
+
+
+def wire_layout(name_or_id: str | int) -> WireLayout | None:
+    """The cached fast-path layout of a message (None: unknown, or pymavlink's path)."""
+    table = _LAYOUTS_BY_NAME if isinstance(name_or_id, str) else _LAYOUTS_BY_ID
+    try:
+        return table[name_or_id]
+    except KeyError:
+        pass
+    cls = message_class(name_or_id)
+    lay = None if cls is None else WireLayout.of(cls)
+    table[name_or_id] = lay
+    return lay
+
+
 class _NullFile:
     def write(self, data) -> None:  # pragma: no cover - never called (we pack, not send)
         pass
@@ -264,6 +380,24 @@ class MavlinkCodec:
         return buf
 
     def pack(self, name: str, **fields) -> bytes:
+        """``encode(build(name, **fields))``, the same bytes, through the fast path when the
+        message has one (see the module docstring)."""
+        lay = None if self.signing_key is not None else wire_layout(name)
+        if lay is None or not fields.keys() <= lay.names:
+            return self.encode(self.build(name, **fields))
+        payload = lay.payload(fields).rstrip(b"\x00") or b"\x00"
+        tx = self._tx
+        body = bytes((len(payload), 0, 0, tx.seq, self.system_id, self.component_id)) \
+            + lay.id_tail + payload
+        frame = b"\xfd" + body + _CRC.pack(x25_crc(body + lay.crc_extra))
+        tx.seq = (tx.seq + 1) % 256
+        c = self.counters
+        c["frames_sent"] += 1
+        c["bytes_sent"] += len(frame)
+        return frame
+
+    def pack_pymavlink(self, name: str, **fields) -> bytes:
+        """``pack`` through pymavlink only (the reference the fast path is checked against)."""
         return self.encode(self.build(name, **fields))
 
     @property
@@ -275,13 +409,58 @@ class MavlinkCodec:
         """Decode whole frames in ``data`` (a datagram, or frames cut by ``FrameSplitter``)."""
         return [d.msg for d in self.decode_detailed(data)]
 
-    def decode_detailed(self, data: bytes) -> list[Decoded]:
+    def decode_pymavlink(self, data: bytes) -> list[MavlinkMessage]:
+        """``decode`` through pymavlink's parser only (the reference of the fast path)."""
+        return [d.msg for d in self.decode_detailed(data, fast=False)]
+
+    def _decode_fast(self, data: bytes) -> list[Decoded] | None:
+        """Whole, unsigned, CRC-good MAVLink 2 frames of fast-path messages, or None (then
+        pymavlink parses the datagram, and counts whatever is wrong with it)."""
+        n = len(data)
+        i = 0
+        out: list[Decoded] = []
+        while i < n:
+            if n - i < HEADER_LEN_V2 + CRC_LEN or data[i] != PROTOCOL_MARKER_V2 or data[i + 2]:
+                return None
+            plen = data[i + 1]
+            end = i + HEADER_LEN_V2 + plen + CRC_LEN
+            if end > n:
+                return None
+            lay = wire_layout(data[i + 7] | (data[i + 8] << 8) | (data[i + 9] << 16))
+            if lay is None:
+                return None
+            body = data[i + 1:end - CRC_LEN]
+            crc = data[end - 2] | (data[end - 1] << 8)
+            if x25_crc(body + lay.crc_extra) != crc:
+                return None
+            m = lay.message(data[i + HEADER_LEN_V2:end - CRC_LEN])
+            m._signed = False
+            m._msgbuf = bytearray(data[i:end])
+            m._payload = m._msgbuf[6:-2]
+            m._crc = crc
+            m._header = _common.MAVLink_header(lay.msg_id, 0, data[i + 3], plen, data[i + 4],
+                                               data[i + 5], data[i + 6])
+            out.append(Decoded(m, False, None))
+            i = end
+        return out
+
+    def decode_detailed(self, data: bytes, fast: bool = True) -> list[Decoded]:
         out: list[Decoded] = []
         try:
             data = bytes(data)
         except (TypeError, ValueError):
             self.counters["bad_frame"] += 1
             return out
+        if fast and self.signing_key is None and data:
+            try:
+                got = self._decode_fast(data)
+            except Exception:  # a payload pymavlink would refuse: let it say why
+                got = None
+            if got is not None:
+                c = self.counters
+                c["bytes_received"] += len(data)
+                c["frames_received"] += len(got)
+                return got
         self.counters["bytes_received"] += len(data)
         rx = self._rx
         rx.buf = bytearray()

@@ -221,21 +221,51 @@ class BatteryReading:
 
 
 # ---- sensors ---------------------------------------------------------------------------------
+class BlockNormals:
+    """Standard normal draws from a Generator taken ``take(n)`` at a time but drawn in blocks.
+
+    A ``numpy.random.Generator`` draws normals one after another, so the values of successive
+    ``take(n1)``, ``take(n2)``, ... are those of successive ``rng.normal(size=n1)``,
+    ``rng.normal(size=n2)``, ... (``tests/test_sensors.py`` checks it); only the Generator's
+    own state runs ahead, by up to one block.  Use it only on a Generator nothing else draws
+    from."""
+
+    BLOCK = 1024
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self._rng = rng
+        self._buf = np.empty(0)
+        self._i = 0
+
+    def take(self, n: int) -> np.ndarray:
+        i = self._i
+        if i + n > self._buf.shape[0]:
+            self._buf = np.concatenate([self._buf[i:], self._rng.normal(size=self.BLOCK)])
+            i = 0
+        self._i = i + n
+        return self._buf[i:i + n]
+
+    def reset(self) -> None:
+        self._buf = np.empty(0)
+        self._i = 0
+
+
 class _RandomWalk:
     """A bias: constant + random walk of density ``walk`` per sqrt(s), advanced by elapsed time."""
 
-    def __init__(self, constant, walk: float, rng: np.random.Generator) -> None:
+    def __init__(self, constant, walk: float, rng: np.random.Generator,
+                 normals: BlockNormals | None = None) -> None:
         self._constant = np.asarray(constant, dtype=float)
         self._walk = walk
         self._rng = rng
+        self._normals = normals
         self.value = self._constant.copy()
         self._t = None
 
     def advance(self, t_s: float) -> np.ndarray:
         if self._walk > 0 and self._t is not None and t_s > self._t:
-            self.value = self.value + self._walk * math.sqrt(t_s - self._t) * self._rng.normal(
-                size=3
-            )
+            z = self._rng.normal(size=3) if self._normals is None else self._normals.take(3)
+            self.value = self.value + self._walk * math.sqrt(t_s - self._t) * z
         self._t = t_s
         return self.value
 
@@ -245,29 +275,39 @@ class _RandomWalk:
 
 
 class _Seeded:
-    """Keeps the Generator's initial state so ``reset`` replays the same noise."""
+    """Keeps the Generator's initial state so ``reset`` replays the same noise.  With
+    ``block_draws`` (a Generator this sensor alone draws from) the normals come from a
+    ``BlockNormals``: the same values, fewer Generator calls."""
 
-    def __init__(self, rng: np.random.Generator) -> None:
+    def __init__(self, rng: np.random.Generator, block_draws: bool = False) -> None:
         self._rng = rng
         self._rng_state = rng.bit_generator.state
+        self._normals = BlockNormals(rng) if block_draws else None
+
+    def _normal(self, n: int) -> np.ndarray:
+        """What ``rng.normal(size=n)`` gives."""
+        return self._rng.normal(size=n) if self._normals is None else self._normals.take(n)
 
     def _reset_rng(self) -> None:
         self._rng.bit_generator.state = self._rng_state
+        if self._normals is not None:
+            self._normals.reset()
 
 
 class Imu(_Seeded):
     """Gyro and accelerometer in FRD."""
 
-    def __init__(self, config: ImuConfig, rng: np.random.Generator) -> None:
-        super().__init__(rng)
+    def __init__(self, config: ImuConfig, rng: np.random.Generator,
+                 block_draws: bool = False) -> None:
+        super().__init__(rng, block_draws)
         self.config = config
         self.rate_hz = config.rate_hz
         self._gate = _RateGate(config.rate_hz)
         self._gyro_bias = _RandomWalk(
-            config.gyro_bias_rad_s, config.gyro_bias_walk_rad_s_per_sqrt_s, rng
+            config.gyro_bias_rad_s, config.gyro_bias_walk_rad_s_per_sqrt_s, rng, self._normals
         )
         self._accel_bias = _RandomWalk(
-            config.accel_bias_mps2, config.accel_bias_walk_mps2_per_sqrt_s, rng
+            config.accel_bias_mps2, config.accel_bias_walk_mps2_per_sqrt_s, rng, self._normals
         )
 
     def update(self, sample: PlantSample) -> ImuReading | None:
@@ -276,8 +316,8 @@ class Imu(_Seeded):
         c = self.config
         gb = self._gyro_bias.advance(sample.t_s)
         ab = self._accel_bias.advance(sample.t_s)
-        gyro = sample.truth.rates_frd_rad_s + gb + c.gyro_noise_rad_s * self._rng.normal(size=3)
-        acc = sample.specific_force_frd_mps2 + ab + c.accel_noise_mps2 * self._rng.normal(size=3)
+        gyro = sample.truth.rates_frd_rad_s + gb + c.gyro_noise_rad_s * self._normal(3)
+        acc = sample.specific_force_frd_mps2 + ab + c.accel_noise_mps2 * self._normal(3)
         return ImuReading(sample.t_s, gyro, acc)
 
     @property
@@ -298,8 +338,9 @@ class Imu(_Seeded):
 class Mocap(_Seeded):
     """Motion capture: noisy position (NED) and attitude (a small random rotation)."""
 
-    def __init__(self, config: MocapConfig, rng: np.random.Generator) -> None:
-        super().__init__(rng)
+    def __init__(self, config: MocapConfig, rng: np.random.Generator,
+                 block_draws: bool = False) -> None:
+        super().__init__(rng, block_draws)
         self.config = config
         self.rate_hz = config.rate_hz
         self._gate = _RateGate(config.rate_hz)
@@ -308,8 +349,8 @@ class Mocap(_Seeded):
         if not self._gate.due(sample.t_s):
             return None
         c = self.config
-        pos = sample.truth.position_ned_m + c.position_noise_m * self._rng.normal(size=3)
-        e = c.attitude_noise_rad * self._rng.normal(size=3)  # rotation vector, body axes
+        pos = sample.truth.position_ned_m + c.position_noise_m * self._normal(3)
+        e = c.attitude_noise_rad * self._normal(3)  # rotation vector, body axes
         q, euler = noisy_attitude(sample.truth.quaternion, e)
         return MocapReading(sample.t_s, pos, q, euler)
 
@@ -345,8 +386,9 @@ def noisy_attitude(quaternion, rotation_vector_rad) -> tuple[np.ndarray, np.ndar
 
 
 class MotorSpeedSensor(_Seeded):
-    def __init__(self, config: MotorSpeedConfig, rng: np.random.Generator) -> None:
-        super().__init__(rng)
+    def __init__(self, config: MotorSpeedConfig, rng: np.random.Generator,
+                 block_draws: bool = False) -> None:
+        super().__init__(rng, block_draws)
         self.config = config
         self.rate_hz = config.rate_hz
         self._gate = _RateGate(config.rate_hz)
@@ -354,7 +396,7 @@ class MotorSpeedSensor(_Seeded):
     def update(self, sample: PlantSample) -> MotorSpeedReading | None:
         if not self._gate.due(sample.t_s):
             return None
-        w = sample.truth.motor_speed_rad_s + self.config.noise_rad_s * self._rng.normal(size=4)
+        w = sample.truth.motor_speed_rad_s + self.config.noise_rad_s * self._normal(4)
         return MotorSpeedReading(sample.t_s, w)
 
     def reset(self) -> None:
@@ -378,8 +420,8 @@ class Battery(_Seeded):
     """A LiPo pack drained by the motors; integrates on every ``update``, reads at its rate."""
 
     def __init__(self, config: BatteryConfig, params: VehicleParams,
-                 rng: np.random.Generator) -> None:
-        super().__init__(rng)
+                 rng: np.random.Generator, block_draws: bool = False) -> None:
+        super().__init__(rng, block_draws)
         self.config = config
         self.params = params
         self.rate_hz = config.rate_hz
@@ -428,5 +470,6 @@ class Battery(_Seeded):
             return None
         v = self.voltage_v
         if self.config.voltage_noise_v > 0:
-            v += self.config.voltage_noise_v * float(self._rng.normal())
+            z = self._rng.normal() if self._normals is None else self._normals.take(1)[0]
+            v += self.config.voltage_noise_v * float(z)
         return BatteryReading(sample.t_s, v, self.current_a, 100.0 * self.state_of_charge)

@@ -418,3 +418,16 @@ def test_that_stream_content_reports_the_sensors_and_the_flat_earth_position():
     assert gp.relative_alt == round(-d * 1000) and gp.alt == round((400.0 - d) * 1000)
     assert servo.servo1_raw == round(1000 + 1000 * 6.0 / tel.state.vehicle_params.
                                      max_motor_voltage_v)
+
+
+def test_that_the_motor_setpoint_clip_is_numpys_bit_for_bit():
+    from sitl_plant.firmware.offboard import _clip01
+
+    rng = np.random.default_rng(0)
+    specials = [0.0, -0.0, 1.0, -1e-300, 1e-300, 1.0 + 2**-52, 1.0 - 2**-53, -5.0, 7.0]
+    rows = rng.normal(0.5, 0.7, (5000, 4))
+    rows[:200] = rng.choice(specials, (200, 4))
+    for row in rows:
+        ref_row = np.clip(row, 0.0, 1.0)
+        mine = np.array([_clip01(float(c)) for c in row])
+        assert ref_row.tobytes() == mine.tobytes(), row  # signs of zeros included

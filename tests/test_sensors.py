@@ -219,3 +219,59 @@ def test_that_good_sensor_fields_are_taken():
     cfg = config_from_dict(BatteryConfig, {"n_cells": 4, "capacity_mah": 5000}, "battery")
     assert cfg.n_cells == 4 and isinstance(cfg.n_cells, int) and cfg.capacity_mah == 5000.0
     assert config_from_dict(ImuConfig, None, "imu") == ImuConfig()
+
+
+def test_that_block_draws_give_the_values_of_separate_generator_calls():
+    from sitl_plant.sensors import BlockNormals
+
+    sizes = [3, 3, 1, 4, 3] * 700  # more than one block
+    ref_rng, rng = np.random.default_rng(11), np.random.default_rng(11)
+    expected = np.concatenate([ref_rng.normal(size=n) if n > 1 else [ref_rng.normal()]
+                               for n in sizes])
+    blocks = BlockNormals(rng)
+    got = np.concatenate([blocks.take(n) for n in sizes])
+    assert expected.tobytes() == got.tobytes()
+
+
+def test_that_sensors_read_the_same_with_and_without_block_draws():
+    from sitl_plant.model import Truth
+    from sitl_plant.sensors import (
+        Battery,
+        BatteryConfig,
+        Imu,
+        ImuConfig,
+        Mocap,
+        MocapConfig,
+        MotorSpeedConfig,
+        MotorSpeedSensor,
+        PlantSample,
+    )
+
+    params = load_vehicle()
+    imu_cfg = ImuConfig(gyro_bias_walk_rad_s_per_sqrt_s=0.01, accel_bias_walk_mps2_per_sqrt_s=0.1)
+    bat_cfg = BatteryConfig(voltage_noise_v=0.01)
+
+    def suite(block: bool):
+        return (Imu(imu_cfg, np.random.default_rng(1), block_draws=block),
+                Mocap(MocapConfig(), np.random.default_rng(2), block_draws=block),
+                MotorSpeedSensor(MotorSpeedConfig(), np.random.default_rng(3), block_draws=block),
+                Battery(bat_cfg, params, np.random.default_rng(4), block_draws=block))
+
+    plain, blocked = suite(False), suite(True)
+    q = np.array([0.9, 0.1, -0.3, 0.2]) / np.linalg.norm([0.9, 0.1, -0.3, 0.2])
+    for run in range(2):  # the second run after reset(): the same noise again
+        for k in range(1500):
+            t = k * 0.004
+            tr = Truth(np.array([1.0, 2.0, -3.0]), np.zeros(3), q, np.zeros(3),
+                       np.array([0.1, 0.2, 0.3]), np.full(4, 400.0))
+            s = PlantSample(t, tr, np.array([0.0, 0.0, -9.81]), np.full(4, 6.0))
+            for a, b in zip(plain, blocked, strict=True):
+                ra, rb = a.update(s), b.update(s)
+                assert (ra is None) == (rb is None)
+                if ra is not None:
+                    for f in ra.__dataclass_fields__:
+                        assert np.asarray(getattr(ra, f)).tobytes() == \
+                            np.asarray(getattr(rb, f)).tobytes(), (run, k, f)
+        for a, b in zip(plain, blocked, strict=True):
+            a.reset()
+            b.reset()

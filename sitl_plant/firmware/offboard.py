@@ -25,6 +25,12 @@ POSITION_LIMIT_M = 1e4
 SPEED_LIMIT_MPS = 100.0
 
 
+def _clip01(c: float) -> float:
+    """``numpy.clip(c, 0.0, 1.0)`` of a finite float, bit for bit (a -0.0 stays -0.0;
+    tests/test_firmware_services.py compares them)."""
+    return min(max(c, 0.0), 1.0)
+
+
 class Offboard:
     def __init__(self, counters: dict[str, int], now_s: Callable[[], float],
                  truth: Callable[[], Truth], max_motor_voltage_v: Callable[[], float],
@@ -56,10 +62,10 @@ class Offboard:
         if m.group_mlx != 0 or not finite(*controls):
             self.counters["invalid_setpoint"] += 1
             return
-        norm = np.clip(controls, 0.0, 1.0)
-        if np.any(norm != np.asarray(controls)):
+        norm = [_clip01(c) for c in controls]
+        if norm != controls:
             self.counters["clamped_setpoint"] += 1
-        self.accept(MotorTarget(norm * self._vmax()))
+        self.accept(MotorTarget(np.array(norm) * self._vmax()))
 
     def on_set_attitude_target(self, m) -> None:
         if not self._has_controller():

@@ -20,6 +20,7 @@ from sitl_plant.sensors import (
     Battery,
     BatteryConfig,
     BatteryReading,
+    BlockNormals,
     Imu,
     ImuConfig,
     ImuReading,
@@ -38,7 +39,7 @@ SENSOR_STREAMS = ("imu", "mocap", "mocap_velocity", "motor_speed", "battery")
 
 def quat_to_rot(q: np.ndarray) -> np.ndarray:
     """Rotation matrix (body FRD -> earth NED) of a quaternion [w, x, y, z] (normalised here)."""
-    w, x, y, z = (float(c) for c in q)
+    w, x, y, z = q.tolist() if isinstance(q, np.ndarray) else (float(c) for c in q)
     n = math.sqrt(w * w + x * x + y * y + z * z)
     w, x, y, z = w / n, x / n, y / n, z / n
     return np.array([
@@ -56,19 +57,29 @@ class SensorSuite:
                  battery: BatteryConfig, params: VehicleParams, rng: np.random.Generator,
                  initial_velocity_ned_mps: np.ndarray) -> None:
         rngs = dict(zip(SENSOR_STREAMS, rng.spawn(len(SENSOR_STREAMS)), strict=True))
-        self.imu = Imu(imu, rngs["imu"])
-        self.mocap = Mocap(mocap, rngs["mocap"])
-        self._mocap_velocity_rng = rngs["mocap_velocity"]
+        # each Generator is this suite's alone: its normals may be drawn in blocks
+        self.imu = Imu(imu, rngs["imu"], block_draws=True)
+        self.mocap = Mocap(mocap, rngs["mocap"], block_draws=True)
+        self._mocap_velocity_normals = BlockNormals(rngs["mocap_velocity"])
         #: velocity noise of a motion-capture system that differentiates its positions
         self.mocap_velocity_noise_mps = math.sqrt(2.0) * mocap.position_noise_m * mocap.rate_hz
-        self.motor_speed_sensor = MotorSpeedSensor(motor, rngs["motor_speed"])
-        self.battery = Battery(battery, params, rngs["battery"])
+        self.motor_speed_sensor = MotorSpeedSensor(motor, rngs["motor_speed"], block_draws=True)
+        self.battery = Battery(battery, params, rngs["battery"], block_draws=True)
         self._prev_vel = np.array(initial_velocity_ned_mps, dtype=float)
+        #: the body -> NED rotation of the last sample's truth, and that truth's quaternion
+        self.rotation: np.ndarray = np.eye(3)
+        self.rotation_of: np.ndarray | None = None
         self.imu_reading: ImuReading
         self.mocap_reading: MocapReading
         self.mocap_velocity_ned_mps = np.zeros(3)
         self.motor_speed_reading: MotorSpeedReading
         self.battery_reading: BatteryReading
+
+    def rotation_for(self, quaternion: np.ndarray) -> np.ndarray:
+        """``quat_to_rot(quaternion)``, reusing the last sample's when it is that truth's."""
+        if quaternion is self.rotation_of:
+            return self.rotation
+        return quat_to_rot(np.asarray(quaternion, dtype=float))
 
     def sample(self, t_s: float, truth: Truth, volts: np.ndarray, tick_s: float,
                gravity_mps2: float) -> None:
@@ -77,7 +88,9 @@ class SensorSuite:
         acc_ned = (vel - self._prev_vel) / tick_s
         acc_ned[2] -= gravity_mps2
         self._prev_vel = vel
-        f_frd = quat_to_rot(truth.quaternion).T @ acc_ned
+        rot = quat_to_rot(truth.quaternion)
+        self.rotation, self.rotation_of = rot, truth.quaternion
+        f_frd = rot.T @ acc_ned
         sample = PlantSample(t_s, truth, f_frd, volts)
         r = self.imu.update(sample)
         if r is not None:
@@ -88,7 +101,7 @@ class SensorSuite:
             self.mocap_velocity_ned_mps = vel.copy()
             if self.mocap_velocity_noise_mps > 0:
                 self.mocap_velocity_ned_mps += (self.mocap_velocity_noise_mps
-                                                * self._mocap_velocity_rng.normal(size=3))
+                                                * self._mocap_velocity_normals.take(3))
         r = self.motor_speed_sensor.update(sample)
         if r is not None:
             self.motor_speed_reading = r

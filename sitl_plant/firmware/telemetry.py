@@ -30,7 +30,7 @@ from sitl_plant.firmware.commands import (
 from sitl_plant.firmware.geo import Home
 from sitl_plant.firmware.missions import clamp_int
 from sitl_plant.firmware.params import ParamServer
-from sitl_plant.firmware.sensing import SensorSuite, quat_to_rot
+from sitl_plant.firmware.sensing import SensorSuite
 from sitl_plant.firmware_params import STREAM_PARAMS
 from sitl_plant.model import Truth
 from sitl_plant.params import VehicleParams
@@ -248,7 +248,7 @@ class TelemetryServer:
             tr = st.truth()
             imu = s.imu_reading
             a, g = imu.accel_frd_mps2, imu.gyro_frd_rad_s
-            mag = quat_to_rot(np.asarray(tr.quaternion, dtype=float)).T @ MAG_FIELD_NED_GAUSS
+            mag = s.rotation_for(tr.quaternion).T @ MAG_FIELD_NED_GAUSS
             alt = self.home.alt_m - float(tr.position_ned_m[2])
             pressure_hpa = 1013.25 * (1.0 - 2.25577e-5 * alt) ** 5.25588
             self._emit(msg, time_usec=int(round(imu.t_s * 1e6)), xacc=float(a[0]),
