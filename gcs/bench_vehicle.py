@@ -2,23 +2,25 @@
 
 ``bench_vehicle`` flies one embedded vehicle as ``gcs fly`` does in offboard-motors (one
 ``Fleet`` of one, sensors on, the default streams, a SET_ACTUATOR_CONTROL_TARGET frame every
-fifth tick = 50 Hz, its frames drained every tick) and reports the wall time of one on-board
-tick (us): its median and mean over a run (telemetry makes some ticks dearer than others; the
-mean is what throughput pays), whole and by phase (means), each the median over ``repeats`` runs:
+fifth tick = 50 Hz, its frames drained every tick) and reports what one on-board tick costs:
 
-* ``tick_*_us``: ``Fleet.step_until`` for one tick, plus decoding the uplink frame and draining
-  ``outgoing()`` (what the embedded loop pays per tick on the vehicle's side);
-* ``before_physics_us`` (supervision, motor command, wind), ``physics_us`` (the batched RK4
-  kernel, 4 substeps), ``after_physics_us`` (truth, sensors, telemetry emission),
-  ``handle_frame_us`` (one uplink setpoint decoded and acted on).
+* ``tick_cpu_us``: this thread's CPU time over a run / ticks (``time.thread_time_ns``: the
+  figure that does not grow with the machine's load, which on a shared machine inflates wall
+  times), the tick being ``Fleet.step_until`` for one tick plus decoding the uplink frame and
+  draining ``outgoing()`` (what the embedded loop pays per tick on the vehicle's side);
+  ``tick_wall_median_us`` / ``tick_wall_mean_us`` the same in wall time;
+* by phase (CPU us per call): ``before_physics`` (supervision, motor command, wind),
+  ``physics`` (RK4, 4 substeps), ``after_physics`` (truth, sensors, telemetry emission),
+  ``handle_frame`` (one uplink setpoint decoded and acted on).
 
-Every run starts from the same state, hovering at 1 m (reset before each run, as
-``gcs.bench_plant`` does: a vehicle resting on the ground slows the arithmetic down).
+Each figure is the median over ``repeats`` runs of ``ticks`` ticks.  Every run starts from the
+same state, hovering at 1 m (reset before each run, as ``gcs.bench_plant`` does: a vehicle
+resting on the ground slows the arithmetic down).
 
 ``bench_codec`` times encoding the hot telemetry messages and decoding the hot uplink messages,
 pymavlink (``MavlinkCodec.pack_pymavlink`` / ``decode_pymavlink``) against the codec's fast
 path (``MavlinkCodec.pack`` / ``decode``; on a codec without one, ``pack`` / ``decode``
-alone), side by side, in us per message (medians).
+alone), side by side, in CPU us per message (medians).
 ``perf_counter`` here measures the benchmark; it is not a simulation clock.
 """
 
@@ -76,10 +78,13 @@ def _median(xs: list[float]) -> float:
 
 def bench_vehicle(repeats: int = 5, ticks: int = RUN_TICKS) -> dict:
     v, fleet, setpoint, x0 = _hover_vehicle()
+    cpu = time.thread_time_ns  # CPU time of this thread: what the tick costs, not the load
 
-    def run_whole() -> list[float]:
+    def run_whole() -> tuple[float, float, float]:
+        """(CPU us per tick over the run, wall median us, wall mean us)."""
         v.plant.x[:] = x0
         per: list[float] = []
+        c0 = cpu()
         for k in range(ticks):
             t0 = time.perf_counter()
             if k % SETPOINT_EVERY_TICKS == 0:
@@ -87,43 +92,46 @@ def bench_vehicle(repeats: int = 5, ticks: int = RUN_TICKS) -> dict:
             fleet.step_until(fleet.next_tick_end_s)
             v.outgoing()
             per.append(time.perf_counter() - t0)
-        return per
+        return (cpu() - c0) / 1e3 / ticks, _median(per) * 1e6, statistics.fmean(per) * 1e6
 
-    def run_phases() -> dict[str, list[float]]:
+    def run_phases() -> dict[str, float]:
+        """CPU us per call of each phase, over the run."""
         v.plant.x[:] = x0
-        out: dict[str, list[float]] = {k: [] for k in ("handle_frame", "before_physics",
-                                                       "physics", "after_physics")}
+        total = dict.fromkeys(("handle_frame", "before_physics", "physics", "after_physics"), 0)
+        frames = 0
         for k in range(ticks):
             if k % SETPOINT_EVERY_TICKS == 0:
-                t0 = time.perf_counter()
+                c0 = cpu()
                 v.handle_frame(setpoint)
-                out["handle_frame"].append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
+                total["handle_frame"] += cpu() - c0
+                frames += 1
+            c0 = cpu()
             volts, wind = v.before_physics()
-            t1 = time.perf_counter()
+            c1 = cpu()
             v.plant.step(volts, wind, v.substeps)
-            t2 = time.perf_counter()
+            c2 = cpu()
             v.after_physics()
-            t3 = time.perf_counter()
+            c3 = cpu()
             v.outgoing()
-            out["before_physics"].append(t1 - t0)
-            out["physics"].append(t2 - t1)
-            out["after_physics"].append(t3 - t2)
-        return out
+            total["before_physics"] += c1 - c0
+            total["physics"] += c2 - c1
+            total["after_physics"] += c3 - c2
+        return {k: x / 1e3 / (frames if k == "handle_frame" else ticks)
+                for k, x in total.items()}
 
     run_whole()  # warm-up (numba compilation, caches)
     run_phases()
-    whole, whole_mean, phases = [], [], {}
+    whole: list[tuple[float, float, float]] = []
+    phases: dict[str, list[float]] = {}
     for _ in range(repeats):
-        per = run_whole()
-        whole.append(_median(per) * 1e6)
-        whole_mean.append(statistics.fmean(per) * 1e6)
-        for name, xs in run_phases().items():
-            phases.setdefault(name, []).append(statistics.fmean(xs) * 1e6)
+        whole.append(run_whole())
+        for name, x in run_phases().items():
+            phases.setdefault(name, []).append(x)
     return {
-        "tick_median_us": _median(whole),
-        "tick_mean_us": _median(whole_mean),
-        **{f"{name}_mean_us": _median(xs) for name, xs in phases.items()},
+        "tick_cpu_us": _median([w[0] for w in whole]),
+        "tick_wall_median_us": _median([w[1] for w in whole]),
+        "tick_wall_mean_us": _median([w[2] for w in whole]),
+        **{f"{name}_cpu_us": _median(xs) for name, xs in phases.items()},
         "ticks_per_run": ticks,
         "repeats": repeats,
         "state": "offboard-motors hover at 1 m, sensors on, default streams, 50 Hz setpoints",
@@ -175,13 +183,14 @@ def _uplink_frames(rng: np.random.Generator) -> dict[str, bytes]:
 
 
 def _time_us(fn, n: int, repeats: int) -> float:
+    """CPU us per call of ``fn`` (median over ``repeats`` runs of ``n`` calls)."""
     fn()
     runs = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.thread_time_ns()
         for _ in range(n):
             fn()
-        runs.append((time.perf_counter() - t0) / n * 1e6)
+        runs.append((time.thread_time_ns() - t0) / n / 1e3)
     return _median(runs)
 
 

@@ -359,18 +359,24 @@ class Mocap(_Seeded):
         self._gate.reset()
 
 
+def _floats(v) -> list[float]:
+    """The elements of a vector as Python floats (``tolist`` for an array: the same values)."""
+    return v.tolist() if isinstance(v, np.ndarray) and v.dtype == np.float64 else [
+        float(x) for x in v]
+
+
 def noisy_attitude(quaternion, rotation_vector_rad) -> tuple[np.ndarray, np.ndarray]:
     """``quaternion`` (body FRD -> NED, [w, x, y, z]) turned by the small body-axes rotation
     ``rotation_vector_rad``: (q * dq normalised, its Z-Y-X Euler angles), in scalar code (the
     ``links.frames`` helpers cost ~60-85 us a sample; tests/test_fleet.py compares the two)."""
-    ex, ey, ez = (float(v) for v in rotation_vector_rad)
+    ex, ey, ez = _floats(rotation_vector_rad)
     angle = math.sqrt(ex * ex + ey * ey + ez * ez)
     if angle > 0:
         k = math.sin(angle / 2) / angle
         bw, bx, by, bz = math.cos(angle / 2), k * ex, k * ey, k * ez
     else:
         bw, bx, by, bz = 1.0, 0.0, 0.0, 0.0
-    aw, ax, ay, az = (float(v) for v in quaternion)
+    aw, ax, ay, az = _floats(quaternion)
     w = aw * bw - ax * bx - ay * by - az * bz
     x = aw * bx + ax * bw + ay * bz - az * by
     y = aw * by - ax * bz + ay * bw + az * bx

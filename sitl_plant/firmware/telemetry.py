@@ -219,24 +219,24 @@ class TelemetryServer:
         mc = s.mocap_reading
         mc_ms = int(round(mc.t_s * 1000)) & 0xFFFFFFFF
         if msg == "ATTITUDE":
-            r, pi, y = (float(v) for v in mc.euler_rad)
-            pr, qr, rr = (float(v) for v in s.imu_reading.gyro_frd_rad_s)
+            r, pi, y = mc.euler_rad.tolist()
+            pr, qr, rr = s.imu_reading.gyro_frd_rad_s.tolist()
             self._emit(msg, time_boot_ms=mc_ms, roll=r, pitch=pi, yaw=y, rollspeed=pr,
                        pitchspeed=qr, yawspeed=rr)
         elif msg == "ATTITUDE_QUATERNION":
-            q = [float(v) for v in mc.quaternion]
-            pr, qr, rr = (float(v) for v in s.imu_reading.gyro_frd_rad_s)
+            q = mc.quaternion.tolist()
+            pr, qr, rr = s.imu_reading.gyro_frd_rad_s.tolist()
             self._emit(msg, time_boot_ms=mc_ms, q1=q[0], q2=q[1], q3=q[2], q4=q[3],
                        rollspeed=pr, pitchspeed=qr, yawspeed=rr,
                        repr_offset_q=[0.0, 0.0, 0.0, 0.0])
         elif msg == "LOCAL_POSITION_NED":
-            n, e, d = (float(v) for v in mc.position_ned_m)
-            vn, ve, vd = (float(v) for v in s.mocap_velocity_ned_mps)
+            n, e, d = mc.position_ned_m.tolist()
+            vn, ve, vd = s.mocap_velocity_ned_mps.tolist()
             self._emit(msg, time_boot_ms=mc_ms, x=n, y=e, z=d, vx=vn, vy=ve, vz=vd)
         elif msg == "GLOBAL_POSITION_INT":
-            n, e, d = (float(v) for v in mc.position_ned_m)
+            n, e, d = mc.position_ned_m.tolist()
             lat, lon = self.home.ne_to_latlon(n, e)
-            vn, ve, vd = (float(v) for v in s.mocap_velocity_ned_mps)
+            vn, ve, vd = s.mocap_velocity_ned_mps.tolist()
             hdg = math.degrees(float(mc.euler_rad[2])) % 360.0
             self._emit(msg, time_boot_ms=mc_ms, lat=clamp_int(lat * 1e7, *_I32),
                        lon=clamp_int(lon * 1e7, *_I32),
@@ -247,26 +247,26 @@ class TelemetryServer:
         elif msg == "HIGHRES_IMU":
             tr = st.truth()
             imu = s.imu_reading
-            a, g = imu.accel_frd_mps2, imu.gyro_frd_rad_s
-            mag = s.rotation_for(tr.quaternion).T @ MAG_FIELD_NED_GAUSS
+            a, g = imu.accel_frd_mps2.tolist(), imu.gyro_frd_rad_s.tolist()
+            mag = (s.rotation_for(tr.quaternion).T @ MAG_FIELD_NED_GAUSS).tolist()
             alt = self.home.alt_m - float(tr.position_ned_m[2])
             pressure_hpa = 1013.25 * (1.0 - 2.25577e-5 * alt) ** 5.25588
-            self._emit(msg, time_usec=int(round(imu.t_s * 1e6)), xacc=float(a[0]),
-                       yacc=float(a[1]), zacc=float(a[2]),
-                       xgyro=float(g[0]), ygyro=float(g[1]), zgyro=float(g[2]),
-                       xmag=float(mag[0]), ymag=float(mag[1]), zmag=float(mag[2]),
+            self._emit(msg, time_usec=int(round(imu.t_s * 1e6)), xacc=a[0],
+                       yacc=a[1], zacc=a[2],
+                       xgyro=g[0], ygyro=g[1], zgyro=g[2],
+                       xmag=mag[0], ymag=mag[1], zmag=mag[2],
                        abs_pressure=float(pressure_hpa), diff_pressure=0.0, pressure_alt=alt,
                        temperature=20.0, fields_updated=0x1FFF, id=0)
         elif msg == "SERVO_OUTPUT_RAW":
             vmax = st.vehicle_params.max_motor_voltage_v
-            pwm = [clamp_int(1000 + 1000 * v / vmax, 0, 65535) for v in st.volts]
+            pwm = [clamp_int(1000 + 1000 * v / vmax, 0, 65535) for v in st.volts.tolist()]
             self._emit(msg, time_usec=us & 0xFFFFFFFF, port=0, servo1_raw=pwm[0],
                        servo2_raw=pwm[1], servo3_raw=pwm[2], servo4_raw=pwm[3], servo5_raw=0,
                        servo6_raw=0, servo7_raw=0, servo8_raw=0)
         elif msg == "ACTUATOR_OUTPUT_STATUS":
             act = [0.0] * 32
-            act[0:4] = [float(v) for v in st.volts]
-            act[4:8] = [float(w) for w in s.motor_speed_reading.motor_speed_rad_s]
+            act[0:4] = st.volts.tolist()
+            act[4:8] = s.motor_speed_reading.motor_speed_rad_s.tolist()
             self._emit(msg, time_usec=us, active=8, actuator=act)
         elif msg == "SYS_STATUS":
             cc = self._codec_counters
