@@ -410,9 +410,13 @@ class MotorSpeedSensor(_Seeded):
         self._gate.reset()
 
 
+_LIPO_SOC = np.array(LIPO_SOC)
+_LIPO_OCV_V = np.array(LIPO_OCV_V)
+
+
 def lipo_cell_ocv_v(soc) -> np.ndarray | float:
     """Open-circuit voltage of one LiPo cell at state of charge ``soc`` (0..1)."""
-    return np.interp(np.clip(soc, 0.0, 1.0), LIPO_SOC, LIPO_OCV_V)
+    return np.interp(np.clip(soc, 0.0, 1.0), _LIPO_SOC, _LIPO_OCV_V)
 
 
 def motor_currents_a(volts, motor_speed_rad_s, params: VehicleParams) -> np.ndarray:
