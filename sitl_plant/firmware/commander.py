@@ -25,6 +25,7 @@ from sitl_plant.firmware.commands import (
     CommandServer,
     finite,
 )
+from sitl_plant.firmware.link import Status
 from sitl_plant.firmware.missions import MissionServer, StepKind
 from sitl_plant.firmware.offboard import Offboard
 from sitl_plant.model import Truth
@@ -64,7 +65,7 @@ class FlightMode(Enum):
 
 class Commander:
     def __init__(self, counters: dict[str, int], now_s: Callable[[], float],
-                 status: Callable[[int, str], None], param: Callable[[str], float],
+                 status: Status, param: Callable[[str], float],
                  truth: Callable[[], Truth],
                  ground_down_m: Callable[[], float], home_alt_m: float, offboard: Offboard,
                  missions: MissionServer, on_arm: Callable[[], None] = lambda: None,

@@ -14,6 +14,7 @@ from collections.abc import Callable
 from typing import NamedTuple
 
 from links import mavlink as mv
+from sitl_plant.firmware.link import Emit
 
 
 class CommandResult(NamedTuple):
@@ -35,7 +36,7 @@ def finite(*values) -> bool:
 class CommandServer:
     """The command table; ``on_command_long`` / ``on_command_int`` are the link's handlers."""
 
-    def __init__(self, emit: Callable[..., None], counters: dict[str, int],
+    def __init__(self, emit: Emit, counters: dict[str, int],
                  now_s: Callable[[], float]) -> None:
         self._emit = emit
         self.counters = counters

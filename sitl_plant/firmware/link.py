@@ -11,12 +11,26 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
+from typing import Protocol
 
 from links import mavlink as mv
 
 log = logging.getLogger(__name__)
 
 Handler = Callable[[object], None]
+
+
+class Emit(Protocol):
+    """The sink every service writes its messages to (``Link.emit``)."""
+
+    def __call__(self, name: str, /, **fields) -> None: ...
+
+
+class Status(Protocol):
+    """STATUSTEXT out (``Link.status``)."""
+
+    def __call__(self, severity: int, text: str, /) -> None: ...
+
 
 #: messages handled whatever their target fields say
 UNTARGETED = frozenset({"PING", "TIMESYNC", "HEARTBEAT"})

@@ -24,6 +24,7 @@ import numpy as np
 from links import mavlink as mv
 from sitl_plant.firmware.commands import ACCEPTED, DENIED, CommandResult, finite
 from sitl_plant.firmware.geo import Home
+from sitl_plant.firmware.link import Emit, Status
 
 MISSION_RETRY_S = 1.0
 MISSION_MAX_RETRIES = 5
@@ -65,7 +66,7 @@ class MissionStep:
 
 
 class MissionServer:
-    def __init__(self, emit: Callable[..., None], status: Callable[[int, str], None],
+    def __init__(self, emit: Emit, status: Status,
                  counters: dict[str, int], now_s: Callable[[], float], home: Home,
                  acceptance_radius_m: Callable[[], float], is_active: Callable[[], bool],
                  on_cleared: Callable[[], None]) -> None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from links import mavlink as mv
+from sitl_plant.firmware.link import Emit
 from sitl_plant.firmware_params import ParamTable
 
 
@@ -23,7 +24,7 @@ def param_name(raw) -> str:
 
 
 class ParamServer:
-    def __init__(self, table: ParamTable, emit: Callable[..., None], counters: dict[str, int],
+    def __init__(self, table: ParamTable, emit: Emit, counters: dict[str, int],
                  on_change: Callable[[str, float], None] = lambda name, value: None) -> None:
         self.table = table
         self._emit = emit

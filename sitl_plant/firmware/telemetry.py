@@ -28,6 +28,7 @@ from sitl_plant.firmware.commands import (
     finite,
 )
 from sitl_plant.firmware.geo import Home
+from sitl_plant.firmware.link import Emit
 from sitl_plant.firmware.missions import clamp_int
 from sitl_plant.firmware.params import ParamServer
 from sitl_plant.firmware.sensing import SensorSuite
@@ -83,7 +84,7 @@ class VehicleState(Protocol):
 
 
 class TelemetryServer:
-    def __init__(self, emit: Callable[..., None], params: ParamServer, commander: Commander,
+    def __init__(self, emit: Emit, params: ParamServer, commander: Commander,
                  sensors: SensorSuite, state: VehicleState, codec_counters: dict[str, int],
                  home: Home, system_id: int, heartbeat_rate_hz: float, tick_s: float,
                  emit_mission_current: Callable[[], None]) -> None:
