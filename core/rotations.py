@@ -119,7 +119,7 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
 def quat_to_matrix_normalised(q) -> np.ndarray:
     """:func:`quat_to_matrix` of one quaternion, normalised first (scalar arithmetic, a
     ``(3, 3)`` array out): for a quaternion read from a sensor or a link."""
-    w, x, y, z = (float(c) for c in q)
+    w, x, y, z = q.tolist() if isinstance(q, np.ndarray) else (float(c) for c in q)
     n = math.sqrt(w * w + x * x + y * y + z * z)
     w, x, y, z = w / n, x / n, y / n, z / n
     return np.array([

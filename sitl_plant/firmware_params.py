@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from sitl_plant.params import VehicleParams
+from core.vehicle import VehicleParams
 
 MAX_PARAM_ID_LEN = 16
 

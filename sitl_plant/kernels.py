@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from sitl_plant.params import VehicleParams
+from core.vehicle import VehicleParams
 
 # Packed parameter layout (indices are module constants, which numba folds in).
 _PARAM_NAMES = (

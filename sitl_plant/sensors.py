@@ -35,10 +35,11 @@ from pydantic import ConfigDict, Field
 from core.config import FiniteFloat, validate
 from core.config import NonNegativeFloat as NonNeg
 from core.config import PositiveFloat as Pos
-from links.frames import quat_to_dcm, thesis_to_ned
+from core.rotations import quat_to_matrix as quat_to_dcm
+from core.vehicle import VehicleParams
+from links.frames import thesis_to_ned
 from sitl_plant.errors import PlantConfigError
 from sitl_plant.model import PlantModel, Truth
-from sitl_plant.params import VehicleParams
 
 # Motion-capture position noise estimated from appendix D (see the module docstring).
 APPENDIX_D_POSITION_SIGMA_M = 3.8e-5

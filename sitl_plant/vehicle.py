@@ -8,7 +8,7 @@ them with transports and a real-time clock.  Nothing here reads the wall clock.
 
 Modes are reported as PX4 does (autopilot MAV_AUTOPILOT_PX4, custom_mode = main << 16 | sub << 24)
 so that MAVSDK decodes them; setpoints drive the vehicle in OFFBOARD mode.  The on-board
-controller (``sitl_plant.control_types.OnboardController``) is injected; without one only motor
+controller (``core.protocols.OnboardController``) is injected; without one only motor
 setpoints (and disarmed idling) are possible.  See docs/VEHICLE.md for the full interface.
 
 Sensors (``sitl_plant.sensors``) stand between the plant and the telemetry: LOCAL_POSITION_NED,
@@ -41,9 +41,13 @@ from typing import Protocol
 
 import numpy as np
 
+from core.estimate import StateEstimate
+from core.protocols import OnboardController
+from core.rotations import quat_to_euler_scalar
+from core.setpoints import MotorTarget
+from core.vehicle import VehicleParams
 from links import mavlink as mv
 from sitl_plant import kernels
-from sitl_plant.control_types import MotorTarget, OnboardController, StateEstimate
 from sitl_plant.errors import PlantConfigError
 from sitl_plant.firmware.commander import (
     FORCE_DISARM_MAGIC,
@@ -68,7 +72,6 @@ from sitl_plant.firmware.telemetry import (
 )
 from sitl_plant.firmware_params import ParamTable, build_specs
 from sitl_plant.model import Truth
-from sitl_plant.params import VehicleParams
 from sitl_plant.plant import Plant, make_model
 from sitl_plant.sensors import (
     Battery,
@@ -433,11 +436,7 @@ class Vehicle:
         sp, sv, sq, sr, sw = self._fast_truth_slices
         q = x[sq].copy()
         w, qx, qy, qz = q.tolist()
-        euler = np.array([
-            math.atan2(2 * (w * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy)),
-            math.asin(min(max(2 * (w * qy - qz * qx), -1.0), 1.0)),
-            math.atan2(2 * (w * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz)),
-        ])
+        euler = np.array(quat_to_euler_scalar(w, qx, qy, qz))
         return Truth(position_ned_m=x[sp].copy(), velocity_ned_mps=x[sv].copy(), quaternion=q,
                      euler_rad=euler, rates_frd_rad_s=x[sr].copy(),
                      motor_speed_rad_s=x[sw].copy())

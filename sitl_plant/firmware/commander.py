@@ -16,8 +16,8 @@ from enum import Enum
 
 import numpy as np
 
+from core.setpoints import PositionTarget, Target
 from links import mavlink as mv
-from sitl_plant.control_types import PositionTarget, Target
 from sitl_plant.firmware.commands import (
     ACCEPTED,
     DENIED,

@@ -15,8 +15,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from core.setpoints import AttitudeTarget, MotorTarget, PositionTarget, Target
 from links import mavlink as mv
-from sitl_plant.control_types import AttitudeTarget, MotorTarget, PositionTarget, Target
 from sitl_plant.firmware.commands import finite
 from sitl_plant.model import Truth
 

@@ -14,8 +14,9 @@ import math
 
 import numpy as np
 
+from core.rotations import quat_to_matrix_normalised
+from core.vehicle import VehicleParams
 from sitl_plant.model import Truth
-from sitl_plant.params import VehicleParams
 from sitl_plant.sensors import (
     Battery,
     BatteryConfig,
@@ -35,18 +36,6 @@ from sitl_plant.sensors import (
 
 #: the order in which the sensors' Generators are spawned from the vehicle's
 SENSOR_STREAMS = ("imu", "mocap", "mocap_velocity", "motor_speed", "battery")
-
-
-def quat_to_rot(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix (body FRD -> earth NED) of a quaternion [w, x, y, z] (normalised here)."""
-    w, x, y, z = q.tolist() if isinstance(q, np.ndarray) else (float(c) for c in q)
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    w, x, y, z = w / n, x / n, y / n, z / n
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
 
 
 class SensorSuite:
@@ -76,10 +65,11 @@ class SensorSuite:
         self.battery_reading: BatteryReading
 
     def rotation_for(self, quaternion: np.ndarray) -> np.ndarray:
-        """``quat_to_rot(quaternion)``, reusing the last sample's when it is that truth's."""
+        """``quat_to_matrix_normalised(quaternion)``, reusing the last sample's when it is that
+        truth's."""
         if quaternion is self.rotation_of:
             return self.rotation
-        return quat_to_rot(np.asarray(quaternion, dtype=float))
+        return quat_to_matrix_normalised(np.asarray(quaternion, dtype=float))
 
     def sample(self, t_s: float, truth: Truth, volts: np.ndarray, tick_s: float,
                gravity_mps2: float) -> None:
@@ -88,7 +78,7 @@ class SensorSuite:
         acc_ned = (vel - self._prev_vel) / tick_s
         acc_ned[2] -= gravity_mps2
         self._prev_vel = vel
-        rot = quat_to_rot(truth.quaternion)
+        rot = quat_to_matrix_normalised(truth.quaternion)
         self.rotation, self.rotation_of = rot, truth.quaternion
         f_frd = rot.T @ acc_ned
         sample = PlantSample(t_s, truth, f_frd, volts)

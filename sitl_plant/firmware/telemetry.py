@@ -18,6 +18,7 @@ from typing import Protocol
 
 import numpy as np
 
+from core.vehicle import VehicleParams
 from links import mavlink as mv
 from sitl_plant.firmware.commander import Commander
 from sitl_plant.firmware.commands import (
@@ -34,7 +35,6 @@ from sitl_plant.firmware.params import ParamServer
 from sitl_plant.firmware.sensing import SensorSuite
 from sitl_plant.firmware_params import STREAM_PARAMS
 from sitl_plant.model import Truth
-from sitl_plant.params import VehicleParams
 
 #: PX4 v1.14.0 release, encoded as PX4 does (major << 24 | minor << 16 | patch << 8 | type)
 FLIGHT_SW_VERSION = (1 << 24) | (14 << 16) | (0 << 8) | 0xFF
