@@ -43,13 +43,13 @@ from pathlib import Path
 
 import numpy as np
 
+from core.resources import config_path, data_path
 from sitl_plant.params import VehicleParams, load_vehicle
 
 log = logging.getLogger(__name__)
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-TABLE_6_1 = REPO_ROOT / "data" / "table_6_1_vertical_thrust.csv"
-DEFAULT_WEIGHTS = REPO_ROOT / "configs" / "fnn" / "compensation_2_30_1.npz"
+TABLE_6_1 = data_path("table_6_1_vertical_thrust.csv")
+DEFAULT_WEIGHTS = config_path("fnn", "compensation_2_30_1.npz")
 N_HIDDEN = 30
 FORMAT = "fnn-gcs/compensation-2-30-1-v1"
 # The seed's figures (section 6.2.1), N.  Not derivable from the ten rows (see docs/FNN.md).

@@ -20,13 +20,13 @@ from pathlib import Path
 
 import numpy as np
 
+from core.resources import config_path
 from fnn.adaptation import AdaptationConfig, FuzzyAdaptation
 from fnn.hierarchy import (
     GROUPS,
     LOOPS,
     ONBOARD_GROUP,
     ONBOARD_LOOPS,
-    REPO_ROOT,
     AnfisGroup,
     FnnHierarchy,
     HierarchyConfig,
@@ -39,7 +39,7 @@ from sitl_plant.params import VehicleParams
 
 log = logging.getLogger(__name__)
 
-DEFAULT_WEIGHTS = REPO_ROOT / "configs" / "fnn" / "default_controller.npz"
+DEFAULT_WEIGHTS = config_path("fnn", "default_controller.npz")
 WEIGHTS_FORMAT = "fnn-gcs/fnn-hierarchy-v1"
 ADAPTED_KEY = "adapt__integral_weights"
 

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
+from core.resources import config_path
 from fnn.adaptation import _update_kernel
 from fnn.configfile import read_yaml
 from fnn.mixer import Mixer, MotorLead, max_collective_thrust_n, thrust_norm_from_newtons
@@ -40,8 +41,7 @@ from fnn.pid import attitude_error_frd
 from sitl_plant.control_types import AttitudeTarget, PositionTarget, StateEstimate
 from sitl_plant.params import VehicleParams
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_CONFIG = REPO_ROOT / "configs" / "fnn" / "controller.yaml"
+DEFAULT_CONFIG = config_path("fnn", "controller.yaml")
 
 #: sub-controller names, in the order of every array in this module
 POSITION_LOOPS = ("north", "east", "down")

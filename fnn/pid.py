@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from core.resources import config_path
 from fnn.configfile import read_yaml
 from fnn.controller import MODES, Command
 from fnn.mixer import (
@@ -53,8 +54,7 @@ from sitl_plant.params import VehicleParams
 
 log = logging.getLogger(__name__)
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_PID_CONFIG = REPO_ROOT / "configs" / "controllers" / "pid.yaml"
+DEFAULT_PID_CONFIG = config_path("controllers", "pid.yaml")
 
 
 class PidConfigError(ValueError):

@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
+from core.resources import config_path
 from fnn.configfile import read_yaml
 from fnn.memberships import INPUT_TERMS, OUTPUT_TERMS
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_TABLE = REPO_ROOT / "configs" / "fnn" / "table_7_1.yaml"
+DEFAULT_TABLE = config_path("fnn", "table_7_1.yaml")
 
 
 class RuleTableError(ValueError):

@@ -43,13 +43,14 @@ from pathlib import Path
 
 import numpy as np
 
+from core.resources import config_path
 from gcs.fly import FlyOptions
 from gcs.fly_swarm import fleet_process, fly_remote, fly_swarm, swarm_from_mission
 from gcs.mission import load_mission
 from gcs.telemetry import TelemetryPublisher, wait_for_subscriber
 from links.zenoh_session import Role, ZenohOptions, free_loopback_endpoint, open_session
 
-MISSION = Path(__file__).resolve().parent.parent / "tests" / "data" / "short-hop.yaml"
+MISSION = config_path("bench", "short-hop.yaml")
 PERIOD_S = 0.02
 
 

@@ -40,7 +40,10 @@ def fnn(
     from fnn.rules import RuleTableError
     from gcs.bench_fnn import bench_fnn
     from gcs.errors import register_bad_input
+    from gcs.extras import require_extra
 
+    for module in ("skfuzzy", "networkx"):  # the reference the numpy inference is timed against
+        require_extra(module, "bench", "gcs bench fnn")
     register_bad_input(RuleTableError, MembershipError)
     _emit(bench_fnn(calls=calls, skfuzzy_calls=skfuzzy_calls), as_json)
 

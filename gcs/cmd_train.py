@@ -28,6 +28,9 @@ def train(
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from fnn.hierarchy import load_config
+    from gcs.extras import require_extra
+
+    require_extra("torch", "train", "gcs train")
     from fnn.train import TrainOptions, train_controller, trained_loops, write_training_outputs
 
     cfg = load_config(config)

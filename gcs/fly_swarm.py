@@ -43,10 +43,10 @@ import numpy as np
 import typer
 import yaml
 
+from core.resources import config_path
 from gcs.errors import BadInputError, GcsError
 from gcs.fly import WALL_CLOCK_FIELDS, Craft, FlyOptions, LoopStats, fly_embedded
 from gcs.mission import (
-    REPO_ROOT,
     Mission,
     MissionError,
     mission_from_data,
@@ -94,7 +94,7 @@ def swarm_from_mission(mission: Mission, count: int,
     return [(k, shifted(mission, (k - 1) * spacing_m)) for k in range(1, count + 1)]
 
 
-SWARM_DIR = REPO_ROOT / "configs" / "swarms"
+SWARM_DIR = config_path("swarms")
 
 
 def resolve_swarm_path(path_or_name: str | Path) -> Path:

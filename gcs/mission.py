@@ -24,11 +24,11 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from core.resources import config_path, display, resolve
 from gcs.errors import BadInputError
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-MISSION_DIR = REPO_ROOT / "configs" / "missions"
-LINK_DIR = REPO_ROOT / "configs" / "links"
+MISSION_DIR = config_path("missions")
+LINK_DIR = config_path("links")
 
 Vec3 = tuple[float, float, float]
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
@@ -219,8 +219,7 @@ class Mission(_Strict):
         return self.wind.model_dump(mode="json", exclude_none=True)
 
     def vehicle_path(self) -> Path:
-        p = Path(self.vehicle)
-        return p if p.is_absolute() else REPO_ROOT / p
+        return resolve(self.vehicle)
 
     def to_yaml(self) -> str:
         return dump_mission(self)
@@ -342,7 +341,7 @@ def _check_references(mission: Mission, source: str, lines: dict[tuple, int]) ->
                            lines.get(("vehicle",)))
     link_path = Path(mission.link)
     known = sorted(p.stem for p in LINK_DIR.glob("*.yaml"))
-    if not (link_path.suffix in (".yaml", ".yml") and (REPO_ROOT / link_path).is_file()
+    if not (link_path.suffix in (".yaml", ".yml") and resolve(link_path).is_file()
             or link_path.is_file() or mission.link in known):
         raise MissionError(source, "link", f"unknown link profile {mission.link!r} "
                            f"(known: {', '.join(known) or 'none'})", lines.get(("link",)))
@@ -373,10 +372,7 @@ def load_mission(path_or_name: str | Path) -> Mission:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise MissionError(str(path), "", f"cannot read: {exc}") from None
-    try:
-        source = str(path.resolve().relative_to(REPO_ROOT))
-    except ValueError:
-        source = str(path)
+    source = display(path)
     return load_mission_text(text, source)
 
 

@@ -18,10 +18,10 @@ from typing import Any
 
 import yaml
 
+from core.resources import config_path, resolve
 from links.errors import LinkProfileError
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-PROFILE_DIR = REPO_ROOT / "configs" / "links"
+PROFILE_DIR = config_path("links")
 DEFAULT_PROFILE = "usb-radio-20ms"
 DUPLEX_MODES = ("full", "half")
 
@@ -303,7 +303,7 @@ def list_profiles() -> list[str]:
 def load_profile(name_or_path: str | Path = DEFAULT_PROFILE) -> LinkProfile:
     """Load a profile by name (a file in ``configs/links/``) or from a YAML path."""
     text = str(name_or_path)
-    path = Path(text)
+    path = resolve(text)
     if not (text.endswith((".yaml", ".yml")) or path.is_file()):
         path = PROFILE_DIR / f"{text}.yaml"
         if not path.is_file():

@@ -13,11 +13,11 @@ from pathlib import Path
 
 import yaml
 
+from core.resources import config_path
 from sitl_plant.errors import PlantConfigError
 
 THRUST_LAWS = ("seed-static", "kf-omega2")
-REPO_ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_VEHICLE = REPO_ROOT / "configs" / "vehicles" / "poyi2014.yaml"
+DEFAULT_VEHICLE = config_path("vehicles", "poyi2014.yaml")
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,9 @@ from pathlib import Path
 import pytest
 
 from sitl_plant.errors import PlantConfigError
-from sitl_plant.params import REPO_ROOT, load_vehicle, params_from_dict
+from sitl_plant.params import load_vehicle, params_from_dict
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
 
 TABLE_4_1 = {
     "m": "mass_kg",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,9 +14,10 @@ from links.frames import euler_to_quat
 from sitl_plant.full import FullModel
 from sitl_plant.integrate import rk4_step
 from sitl_plant.openloop import run_open_loop
-from sitl_plant.params import REPO_ROOT
 from sitl_plant.plant import Plant, make_model
 from sitl_plant.thesis import ThesisModel
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
 
 ROLL_VOLTS = (4.52, 4.5198, 4.52, 4.5202)
 PITCH_VOLTS = (4.5199, 4.52, 4.5201, 4.52)
