@@ -1,39 +1,54 @@
-# Quick start: `make demo` and `make test`. Each creates .venv when it is missing.
+# Quick start: `make demo` and `make test`.  Each creates .venv when it is missing and installs
+# what it uses: the demo the core dependencies, the tests the [dev] extra (every extra, pytest,
+# ruff), the benchmarks the [bench] extra.  Editable installs: configs/ and data/ are read where
+# they are (see core/resources.py).
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
-STAMP := $(VENV)/.installed
+CORE := $(VENV)/.installed-core
+DEV := $(VENV)/.installed-dev
+BENCH := $(VENV)/.installed-bench
 
 .PHONY: demo test lint eval bench clean
 
-$(STAMP): pyproject.toml
-	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+$(PY):
+	$(PYTHON) -m venv $(VENV)
+
+$(CORE): pyproject.toml | $(PY)
+	$(PY) -m pip install --quiet -e .
+	touch $@
+
+$(DEV): pyproject.toml | $(PY)
 	# torch first: 2.13.0 is the CPU build; a later torch>=2.3 is then already satisfied
 	$(PY) -m pip install --quiet torch==2.13.0
 	$(PY) -m pip install --quiet -e '.[dev]'
-	touch $(STAMP)
+	touch $@ $(CORE) $(BENCH)
 
-demo: $(STAMP)
+$(BENCH): pyproject.toml | $(PY)
+	$(PY) -m pip install --quiet -e '.[bench]'
+	touch $@ $(CORE)
+
+demo: $(CORE)
 	$(VENV)/bin/gcs demo
 
-test: $(STAMP)
+test: $(DEV)
 	$(VENV)/bin/ruff check .
 	$(PY) -m pytest
 
-lint: $(STAMP)
+lint: $(DEV)
 	$(VENV)/bin/ruff check .
 
 # The long evaluations (not in CI): the fuzzy-neural controller against its targets
 # (docs/RESULTS.md) and the link-latency study (resumable; runs/sweeps/latency-study).
-eval: $(STAMP)
+eval: $(CORE)
 	$(VENV)/bin/gcs eval
 	$(VENV)/bin/gcs sweep configs/sweeps/latency-study.yaml --out runs/sweeps/latency-study --resume
 	$(VENV)/bin/gcs report runs/sweeps/latency-study
 
-bench: $(STAMP)
+bench: $(BENCH)
 	$(VENV)/bin/gcs bench plant --json
 	$(VENV)/bin/gcs bench fnn --json
 	$(VENV)/bin/gcs bench swarm --json
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache
+	rm -rf $(VENV) runs .pytest_cache build *.egg-info

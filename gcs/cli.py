@@ -12,6 +12,7 @@ import sys
 
 import typer
 
+from core import compile_notice
 from fnn.pid import PidConfigError
 from gcs import (
     cmd_bench,
@@ -74,6 +75,7 @@ def demo(
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``gcs`` console script."""
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    compile_notice.install()  # a first run's numba compile says so on stderr
     try:
         app(args=argv, standalone_mode=False)
     except gcs_errors.BAD_INPUT_ERRORS as exc:

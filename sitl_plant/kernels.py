@@ -19,6 +19,7 @@ model (sin/cos) runs one vehicle at a time in registers.
 from __future__ import annotations
 
 import math
+import types
 
 import numpy as np
 from numba import njit, prange
@@ -555,11 +556,22 @@ def _batch_thesis(X, U, W, P, dt, n_steps):
         _advance_thesis(X[j], U[j], W[j], P[j], dt, n_steps)
 
 
+def _named(fn, suffix: str):
+    """``fn`` under its own name.  numba's on-disk cache keys a function by module, qualified
+    name, line and bytecode, not by its flags: the parallel and the serial compile of one Python
+    function would share one cache entry, and whichever was compiled first would be loaded for
+    both (a fleet stepped on one thread after a single-vehicle run had filled the cache)."""
+    named = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__ + suffix,
+                               fn.__defaults__, fn.__closure__)
+    named.__qualname__ = fn.__qualname__ + suffix
+    return named
+
+
 # the same loops compiled twice: parallel over blocks / rows, and on the calling thread
-_step_batch_full = njit(parallel=True, **_OPTS)(_batch_full)
-_step_batch_full_serial = njit(**_OPTS)(_batch_full)
-_step_batch_thesis = njit(parallel=True, **_OPTS)(_batch_thesis)
-_step_batch_thesis_serial = njit(**_OPTS)(_batch_thesis)
+_step_batch_full = njit(parallel=True, **_OPTS)(_named(_batch_full, "_parallel"))
+_step_batch_full_serial = njit(**_OPTS)(_named(_batch_full, "_serial"))
+_step_batch_thesis = njit(parallel=True, **_OPTS)(_named(_batch_thesis, "_parallel"))
+_step_batch_thesis_serial = njit(**_OPTS)(_named(_batch_thesis, "_serial"))
 
 
 def step_batch(X, U, W, P, dt, n_steps, is_full):

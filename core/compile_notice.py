@@ -1,0 +1,83 @@
+"""One line on the terminal when numba compiles the project's kernels (a first run).
+
+Every kernel is ``@njit(cache=True)``: numba compiles it on its first call and stores the machine
+code beside the source (``__pycache__``, or ``NUMBA_CACHE_DIR``), so later runs load it in
+milliseconds.  The first run after an install (or after a kernel's source changed) compiles for
+a while, which looked like a hang.  :func:`install` registers a listener on numba's
+``numba:compile`` event, which numba raises only on a cache miss (a cache hit loads without it),
+and says once per group and process what it is doing, how long it takes, and that it will not
+happen again::
+
+    compiling the plant kernels (first run, ~12 s; cached for the next runs)...
+
+The estimates are measured (2 cores, load ~1.5): ``NUMBA_CACHE_DIR=$(mktemp -d) gcs fly
+thesis-no-wind --no-zenoh`` compiles the plant kernels, with ``--controller fnn`` the
+controller's too; the listener logs each compile's duration at DEBUG level.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+import time
+from typing import TextIO
+
+from numba.core import event
+
+log = logging.getLogger(__name__)
+
+#: top-level package of a kernel -> (what to call the group, measured cold compile in seconds)
+GROUPS: dict[str, tuple[str, float]] = {
+    "sitl_plant": ("the plant kernels", 12.0),
+    "fnn": ("the controller kernels", 12.0),
+}
+
+
+class CompileNotice(event.Listener):
+    """Says once per group when numba starts compiling the project's kernels."""
+
+    def __init__(self, stream: TextIO | None = None, groups=None) -> None:
+        self.stream = stream
+        self.groups = GROUPS if groups is None else groups
+        self.announced: set[str] = set()
+        self._depth = 0
+        self._started_s = 0.0
+        self._group: str | None = None
+
+    def _group_of(self, ev: event.Event) -> str | None:
+        dispatcher = (ev.data or {}).get("dispatcher")
+        module = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
+        top = module.split(".")[0]
+        return top if top in self.groups else None
+
+    def on_start(self, ev: event.Event) -> None:
+        self._depth += 1
+        if self._depth != 1:  # a kernel compiled while compiling its caller
+            return
+        self._group = self._group_of(ev)
+        self._started_s = time.perf_counter()  # wall time of a compile, not a simulation clock
+        if self._group is None or self._group in self.announced:
+            return
+        self.announced.add(self._group)
+        label, estimate_s = self.groups[self._group]
+        stream = self.stream or sys.stderr
+        print(f"compiling {label} (first run, ~{estimate_s:.0f} s; cached for the next runs)...",
+              file=stream, flush=True)
+
+    def on_end(self, ev: event.Event) -> None:
+        self._depth -= 1
+        if self._depth == 0 and self._group is not None:
+            log.debug("numba compiled %s in %.1f s", self._group,
+                      time.perf_counter() - self._started_s)
+
+
+_installed: CompileNotice | None = None
+
+
+def install(stream: TextIO | None = None) -> CompileNotice:
+    """Register the notice (once per process; later calls return the same listener)."""
+    global _installed
+    if _installed is None:
+        _installed = CompileNotice(stream)
+        event.register("numba:compile", _installed)
+    return _installed
