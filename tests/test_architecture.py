@@ -119,12 +119,15 @@ def _package(name: str) -> str:
     return name.split(".")[0]
 
 
-def _loaded_imports(module: str) -> dict[str, list[str]]:
-    """Every project module that loading ``module`` loads, with the chain that loads it."""
+def _loaded_imports(module: str, stop: tuple[str, ...] = ()) -> dict[str, list[str]]:
+    """Every project module that loading ``module`` loads, with the (shortest) chain that loads
+    it; the walk does not go on through the modules of the ``stop`` packages."""
     chains = {module: [module]}
     queue = deque([module])
     while queue:
         m = queue.popleft()
+        if m != module and _package(m) in stop:
+            continue
         for imp in IMPORTS[m]:
             if imp.module_level and imp.target in MODULES and imp.target not in chains:
                 chains[imp.target] = chains[m] + [imp.target]
@@ -142,7 +145,7 @@ def violations(modules, forbidden: tuple[str, ...]) -> list[str]:
                 where = "" if imp.module_level else " (inside a function)"
                 out.append(f"{MODULES[m].relative_to(REPO)}:{imp.line}: imports {imp.target}"
                            f"{where}")
-        for target, chain in _loaded_imports(m).items():
+        for target, chain in _loaded_imports(m, stop=forbidden).items():
             if _package(target) in forbidden and len(chain) > 2:
                 out.append(f"{m}: loads {target} through {' -> '.join(chain)}")
     return out
