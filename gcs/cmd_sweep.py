@@ -25,8 +25,11 @@ def sweep_command(
     quiet: bool = typer.Option(False, "--quiet", help="no progress output"),
 ) -> None:
     """Run SPEC_FILE's grid; results in OUT/results/*.parquet (see docs/SWEEPS.md)."""
-    from gcs.sweep import check_controllers, load_spec, parse_filters, run_sweep
+    from gcs.extras import require_extra
+    from gcs.sweep import check_controllers, load_spec, parse_executor, parse_filters, run_sweep
 
+    if parse_executor(executor)[0] == "dask":  # before anything is written
+        require_extra("distributed", "dask", "--executor dask://")
     spec = load_spec(spec_file)
     filters = parse_filters(only or [])
     base_dir = spec_file.resolve().parent

@@ -564,9 +564,6 @@ def open_executor(spec: str = "local", workers: int | None = None) -> Iterator[c
                                     mp_context=ctx, initializer=_init_worker) as pool:
             yield pool
         return
-    from gcs.extras import require_extra
-
-    require_extra("distributed", "dask", "--executor dask://")
     from distributed import Client
 
     if workers is not None:

@@ -233,6 +233,17 @@ def test_that_the_fnn_run_time_controllers_import_no_sitl_plant():
     _assert_none(violations(fnn_runtime(), ("sitl_plant",)))
 
 
+def test_that_loading_the_command_line_loads_no_extra():
+    # torch, dask, mavsdk and scikit-fuzzy are extras (pyproject.toml): the modules `gcs`
+    # loads before it runs a command may import them only inside the functions that need them
+    extras = ("torch", "dask", "distributed", "mavsdk", "skfuzzy", "networkx")
+    # the walk sees them where they are (fnn.anfis is the torch side of training)
+    assert any(i.target == "torch" and i.module_level for i in IMPORTS["fnn.anfis"])
+    _assert_none([f"{' -> '.join(chain)}: imports {imp.target} at line {imp.line}"
+                  for m, chain in sorted(_loaded_imports("gcs.cli").items())
+                  for imp in IMPORTS[m] if imp.module_level and _package(imp.target) in extras])
+
+
 def import_cycles() -> list[list[str]]:
     """The strongly connected components (Tarjan) of more than one module of the graph of the
     imports between project modules that can run (lazy ones too); each sorted, sorted."""
