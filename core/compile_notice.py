@@ -8,11 +8,12 @@ a while, which looked like a hang.  :func:`install` registers a listener on numb
 and says once per group and process what it is doing, how long it takes, and that it will not
 happen again::
 
-    compiling the plant kernels (first run, ~12 s; cached for the next runs)...
+    compiling the plant kernels (first run, ~10-30 s; cached for the next runs)...
 
-The estimates are measured (2 cores, load ~1.5): ``NUMBA_CACHE_DIR=$(mktemp -d) gcs fly
-thesis-no-wind --no-zenoh`` compiles the plant kernels, with ``--controller fnn`` the
-controller's too; the listener logs each compile's duration at DEBUG level.
+The ranges are measured on the project's 2-core machine, idle (load ~1.5) to shared (load ~5):
+``NUMBA_CACHE_DIR=$(mktemp -d) gcs fly thesis-no-wind --no-zenoh`` compiles the plant kernels,
+``--controller fnn`` the controller's too (docs/BENCHMARKS.md, "First run"); the listener logs
+each compile's duration at DEBUG level.
 """
 
 from __future__ import annotations
@@ -26,10 +27,11 @@ from numba.core import event
 
 log = logging.getLogger(__name__)
 
-#: top-level package of a kernel -> (what to call the group, measured cold compile in seconds)
-GROUPS: dict[str, tuple[str, float]] = {
-    "sitl_plant": ("the plant kernels", 12.0),
-    "fnn": ("the controller kernels", 12.0),
+#: top-level package of a kernel -> (what to call the group, measured cold compile: fastest and
+#: slowest seconds)
+GROUPS: dict[str, tuple[str, float, float]] = {
+    "sitl_plant": ("the plant kernels", 10.0, 30.0),
+    "fnn": ("the controller kernels", 10.0, 20.0),
 }
 
 
@@ -59,10 +61,9 @@ class CompileNotice(event.Listener):
         if self._group is None or self._group in self.announced:
             return
         self.announced.add(self._group)
-        label, estimate_s = self.groups[self._group]
-        stream = self.stream or sys.stderr
-        print(f"compiling {label} (first run, ~{estimate_s:.0f} s; cached for the next runs)...",
-              file=stream, flush=True)
+        label, low_s, high_s = self.groups[self._group]
+        print(f"compiling {label} (first run, ~{low_s:.0f}-{high_s:.0f} s; cached for the next "
+              "runs)...", file=self.stream or sys.stderr, flush=True)
 
     def on_end(self, ev: event.Event) -> None:
         self._depth -= 1
