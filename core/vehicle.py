@@ -24,10 +24,10 @@ from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
 from core.config import FiniteFloat, PositiveFloat, read_yaml, validate
 from core.errors import BadInput
+from core.resources import config_path, resolve
 
 THRUST_LAWS = ("seed-static", "kf-omega2")
-REPO_ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_VEHICLE = REPO_ROOT / "configs" / "vehicles" / "poyi2014.yaml"
+DEFAULT_VEHICLE = config_path("vehicles", "poyi2014.yaml")
 
 
 class VehicleFileError(BadInput):
@@ -232,8 +232,8 @@ def params_from_dict(data, source: str = "<dict>", lines=None,
 def load_vehicle(path: str | Path | None = None,
                  error: type[BadInput] = VehicleFileError) -> VehicleParams:
     """Load a vehicle file (default: the seed's vehicle, ``configs/vehicles/poyi2014.yaml``)."""
-    data, lines, source = read_yaml(path if path is not None else DEFAULT_VEHICLE, error,
-                                    "vehicle file")
+    data, lines, source = read_yaml(resolve(path) if path is not None else DEFAULT_VEHICLE,
+                                    error, "vehicle file")
     return params_from_dict(data, source, lines, error)
 
 

@@ -23,11 +23,11 @@ import numpy as np
 from core.errors import BadInput
 from core.estimate import StateEstimate
 from core.modes import ControllerName, ControlMode
+from core.resources import config_path
 from core.setpoints import AttitudeTarget, MotorTarget, PositionTarget, Target
 from core.vehicle import VehicleParams
 from fnn.adaptation import AdaptationConfig, FuzzyAdaptation
 from fnn.hierarchy import (
-    REPO_ROOT,
     AnfisGroup,
     FnnHierarchy,
     HierarchyConfig,
@@ -39,7 +39,7 @@ from fnn.loops import GROUPS, LOOPS, ONBOARD_GROUP, ONBOARD_LOOPS
 
 log = logging.getLogger(__name__)
 
-DEFAULT_WEIGHTS = REPO_ROOT / "configs" / "fnn" / "default_controller.npz"
+DEFAULT_WEIGHTS = config_path("fnn", "default_controller.npz")
 WEIGHTS_FORMAT = "fnn-gcs/fnn-hierarchy-v1"
 ADAPTED_KEY = "adapt__integral_weights"
 

@@ -41,6 +41,7 @@ from core.config import read_yaml, validate
 from core.errors import BadInput
 from core.estimate import StateEstimate
 from core.modes import ControllerName, ControlMode
+from core.resources import config_path
 from core.rotations import (
     attitude_error_nb,
     attitude_error_scalar,
@@ -66,8 +67,7 @@ from fnn.mixer import (
     thrust_norm_from_newtons,
 )
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_CONFIG = REPO_ROOT / "configs" / "fnn" / "controller.yaml"
+DEFAULT_CONFIG = config_path("fnn", "controller.yaml")
 
 __all__ = ["ATTITUDE_LOOPS", "GROUPS", "LOOPS", "ONBOARD_GROUP", "ONBOARD_LOOPS",
            "POSITION_LOOPS", "AnfisGroup", "FnnHierarchy", "HierarchyConfig",

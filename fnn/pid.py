@@ -37,6 +37,7 @@ from core.errors import BadInput
 from core.estimate import StateEstimate
 from core.modes import ControllerName, ControlMode, choices
 from core.protocols import Command
+from core.resources import config_path
 from core.rotations import attitude_error_scalar, thrust_attitude_scalar
 from core.rotations import tilt_rad as tilt_rad
 from core.setpoints import AttitudeTarget, MotorTarget, PositionTarget, Target
@@ -52,8 +53,7 @@ from fnn.mixer import (
 
 log = logging.getLogger(__name__)
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_PID_CONFIG = REPO_ROOT / "configs" / "controllers" / "pid.yaml"
+DEFAULT_PID_CONFIG = config_path("controllers", "pid.yaml")
 
 
 class PidConfigError(BadInput):

@@ -17,10 +17,10 @@ from pydantic import BaseModel, ConfigDict, field_validator, model_validator
 
 from core.config import FieldError, FiniteFloat, line_of, read_yaml, validate
 from core.errors import BadInput
+from core.resources import config_path
 from fnn.memberships import INPUT_TERMS, OUTPUT_TERMS
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_TABLE = REPO_ROOT / "configs" / "fnn" / "table_7_1.yaml"
+DEFAULT_TABLE = config_path("fnn", "table_7_1.yaml")
 
 
 class RuleTableError(BadInput):

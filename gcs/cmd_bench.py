@@ -37,7 +37,10 @@ def fnn(
 ) -> None:
     """Table 7-1 inference: vectorised numpy (Mamdani, Sugeno) vs scikit-fuzzy's control API."""
     from gcs.bench_fnn import bench_fnn
+    from gcs.extras import require_extra
 
+    for module in ("skfuzzy", "networkx"):  # the reference the numpy inference is timed against
+        require_extra(module, "bench", "gcs bench fnn")
     _emit(bench_fnn(calls=calls, skfuzzy_calls=skfuzzy_calls), as_json)
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from core import vehicle as _vehicle
-from core.vehicle import DEFAULT_VEHICLE, REPO_ROOT, THRUST_LAWS, VehicleParams
+from core.vehicle import DEFAULT_VEHICLE, THRUST_LAWS, VehicleParams
 from sitl_plant.errors import PlantConfigError
 
 
@@ -20,5 +20,5 @@ def load_vehicle(path: str | Path | None = None) -> VehicleParams:
     return _vehicle.load_vehicle(path, error=PlantConfigError)
 
 
-__all__ = ["DEFAULT_VEHICLE", "REPO_ROOT", "THRUST_LAWS", "VehicleParams", "load_vehicle",
+__all__ = ["DEFAULT_VEHICLE", "THRUST_LAWS", "VehicleParams", "load_vehicle",
            "params_from_dict"]

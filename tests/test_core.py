@@ -15,7 +15,9 @@ import yaml
 
 from core.config import ConfigError, load_model
 from core.errors import BAD_INPUT_ERRORS, BadInput
-from core.vehicle import DEFAULT_VEHICLE, REPO_ROOT, VehicleFileError, VehicleParams, load_vehicle
+from core.vehicle import DEFAULT_VEHICLE, VehicleFileError, VehicleParams, load_vehicle
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
 
 TABLE_4_1 = {
     "m": "mass_kg", "l": "arm_length_m", "Ixx": "inertia_xx_kg_m2",
