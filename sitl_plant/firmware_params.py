@@ -10,7 +10,8 @@ Every parameter is a MAVLink ``MAV_PARAM_TYPE_REAL32``.  The table holds four gr
 * ``SR_*``: telemetry stream rates in Hz (0 = off), also changed by SET_MESSAGE_INTERVAL and
   REQUEST_DATA_STREAM.
 
-A set outside the range is clamped to it; a non-finite value is refused (the value is unchanged).
+A set outside the range, or a non-finite value, is refused (the value is unchanged); ``problem``
+says why.  Combinations of ``VEH_*`` values are checked by ``sitl_plant.firmware.ranges``.
 """
 
 from __future__ import annotations
@@ -86,6 +87,20 @@ OTHER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("MIS_TAKEOFF_ALT", 2.5, 0.2, 100.0, "default takeoff altitude above home, m"),
     ParamSpec("NAV_ACC_RAD", 0.5, 0.05, 50.0, "mission waypoint acceptance radius, m"),
     ParamSpec("BAT_CAPACITY", 2200.0, 10.0, 100000.0, "battery capacity, mAh"),
+    # setpoint limits (PX4 names and defaults; sitl_plant.firmware.limits)
+    ParamSpec("MC_ROLLRATE_MAX", 220.0, 10.0, 1800.0, "roll rate setpoint limit, deg/s"),
+    ParamSpec("MC_PITCHRATE_MAX", 220.0, 10.0, 1800.0, "pitch rate setpoint limit, deg/s"),
+    ParamSpec("MC_YAWRATE_MAX", 200.0, 10.0, 1800.0, "yaw rate setpoint limit, deg/s"),
+    ParamSpec("MPC_TILTMAX_AIR", 45.0, 5.0, 89.0, "tilt setpoint limit, deg"),
+    ParamSpec("MPC_XY_VEL_MAX", 12.0, 0.5, 100.0, "horizontal speed setpoint limit, m/s"),
+    ParamSpec("MPC_Z_VEL_MAX_UP", 3.0, 0.5, 50.0, "climb speed setpoint limit, m/s"),
+    ParamSpec("MPC_Z_VEL_MAX_DN", 1.5, 0.5, 50.0, "descent speed setpoint limit, m/s"),
+    ParamSpec("MPC_THR_MAX", 1.0, 0.1, 1.0, "collective thrust setpoint limit, fraction"),
+    # the operating volume missions must stay in (sitl_plant.firmware.mission_check)
+    ParamSpec("GF_MAX_HOR_DIST", 1000.0, 10.0, 100000.0,
+              "mission items: largest horizontal distance from home, m"),
+    ParamSpec("GF_MAX_VER_DIST", 500.0, 2.0, 10000.0,
+              "mission items: largest altitude above home, m"),
 )
 
 
@@ -103,8 +118,8 @@ def build_specs(params: VehicleParams) -> tuple[ParamSpec, ...]:
 
 
 class ParamTable:
-    """Ordered float parameters with ranges.  ``set`` returns the stored value (clamped) or None
-    when the name is unknown or the value not finite."""
+    """Ordered float parameters with ranges.  ``set`` returns the stored value, or None
+    when the name is unknown, the value not finite or outside the range (``problem``)."""
 
     def __init__(self, specs: tuple[ParamSpec, ...]) -> None:
         self.specs = specs
@@ -134,19 +149,28 @@ class ParamTable:
     def spec(self, name: str) -> ParamSpec:
         return self.specs[self._index[name]]
 
-    def set(self, name: str, value: float) -> float | None:
+    def problem(self, name: str, value: float) -> str | None:
+        """Why ``value`` cannot be stored in ``name`` (unknown, not a number, out of range)."""
         i = self._index.get(name)
         if i is None:
-            return None
+            return f"unknown parameter {name}"
         try:
             v = float(value)
         except (TypeError, ValueError):
-            return None
+            return f"{name}: not a number"
         if not math.isfinite(v):
-            return None
+            return f"{name}: {v} is not finite"
         s = self.specs[i]
-        v = min(max(v, s.min_value), s.max_value)
-        self._values[i] = v
+        if not s.min_value <= v <= s.max_value:
+            return f"{name}={v:g} outside {s.min_value:g}..{s.max_value:g}"
+        return None
+
+    def set(self, name: str, value: float) -> float | None:
+        """Store ``value``; None (nothing changed) when ``problem`` finds one."""
+        if self.problem(name, value) is not None:
+            return None
+        v = float(value)
+        self._values[self._index[name]] = v
         return v
 
     def as_dict(self) -> dict[str, float]:

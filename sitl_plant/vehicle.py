@@ -56,12 +56,14 @@ from sitl_plant.firmware.commander import (
     Commander,
     FlightMode,
 )
+from sitl_plant.firmware import guard
 from sitl_plant.firmware.commands import CommandServer
 from sitl_plant.firmware.geo import EARTH_RADIUS_M, Home
 from sitl_plant.firmware.link import Link
 from sitl_plant.firmware.missions import MISSION_MAX_RETRIES, MISSION_RETRY_S, MissionServer
 from sitl_plant.firmware.offboard import Offboard
 from sitl_plant.firmware.params import ParamServer
+from sitl_plant.firmware.ranges import vehicle_problem
 from sitl_plant.firmware.sensing import SENSOR_STREAMS, SensorSuite
 from sitl_plant.firmware.telemetry import (
     CAPABILITIES,
@@ -202,6 +204,7 @@ VEHICLE_COUNTERS = (
     "controller_fault",
     "failsafe_events",
     "mission_items_received",
+    "state_faults",
 )
 
 
@@ -235,6 +238,8 @@ class Vehicle:
         self.plant = Plant(self.model, params, x0, dt_s=self.physics_dt_s)
         self._ticks = 0
         self.counters: dict[str, int] = dict.fromkeys(VEHICLE_COUNTERS, 0)
+        #: SYS_STATUS sensor bits reported unhealthy (set by a state fault until re-armed)
+        self.unhealthy_sensors = 0
         self.volts = np.zeros(4)
         self._packed_plant: Plant | None = None
         self._packed = np.zeros(0)
@@ -253,7 +258,7 @@ class Vehicle:
         self.link = Link(self.codec, self.counters, now)
         emit, status = self.link.emit, self.link.status
         self.param_server = ParamServer(ParamTable(build_specs(params)), emit, self.counters,
-                                        self._on_param_changed)
+                                        self._on_param_changed, self._param_problem, status)
         self.params = self.param_server.table
         self.commands = CommandServer(emit, self.counters, now)
         self.offboard = Offboard(self.counters, now, self.truth,
@@ -328,7 +333,8 @@ class Vehicle:
         return d
 
     def set_param(self, name: str, value: float) -> float | None:
-        """Set a parameter as PARAM_SET would (clamped; None if unknown or non-finite)."""
+        """Set a parameter as PARAM_SET would (None if refused: unknown, non-finite, out of
+        range, or outside the model's well-defined region)."""
         return self.param_server.set(name, value)
 
     # ---- state views (the services own it) ---------------------------------------------------
@@ -470,6 +476,7 @@ class Vehicle:
         to hold over the tick's ``substeps`` physics steps of ``physics_dt_s``."""
         t = self.t_s
         self.missions.tick(t)
+        self.param_server.tick(t)
         self.commander.supervise(t)
         self.volts = self._motor_command(t)
         self._wind_now = np.asarray(self._wind.velocity_ned_mps(t), dtype=float)
@@ -478,6 +485,10 @@ class Vehicle:
     def after_physics(self) -> None:
         """Second half of a tick, once ``self.plant`` holds the state at the tick's end."""
         self._ticks += 1
+        why = guard.check(self.plant.x, self.model.layout.slices,
+                          self.plant.params.max_motor_speed_rad_s)
+        if why is not None:
+            self._state_fault(why)
         self._truth = self._plant_truth()
         self._sample_sensors()
         self.telemetry.tick(self.t_s)
@@ -520,11 +531,42 @@ class Vehicle:
             return np.zeros(4)
         return np.clip(volts, 0.0, vmax)
 
+    def _state_fault(self, why: str) -> None:
+        """The state left the model's envelope: cut the motors, disarm, put the vehicle down at
+        rest (last good north / east, on the ground), report it (STATUSTEXT, SYS_STATUS health
+        without the gyro / accelerometer / motor-output bits until the next arming)."""
+        self.counters["state_faults"] += 1
+        log.warning("vehicle %d: state fault (%s)", self.config.system_id, why)
+        p = self.plant.params
+        pos = guard.resting_position(self._truth.position_ned_m, p.ground_down_m)
+        self.plant.x[:] = self.model.initial_state(p, position_ned_m=pos)
+        self.volts = np.zeros(4)
+        self.commander.armed = False
+        self.commander.failsafe = False
+        self.unhealthy_sensors = guard.FAULT_SENSORS
+        self._truth = self._plant_truth()
+        self.commander.hold_ned_m = np.array(pos, dtype=float)
+        self.commander.mode = FlightMode.POSCTL
+        self.link.status(mv.MAV_SEVERITY_CRITICAL, guard.FAULT_TEXT)
+        if self.controller is not None:
+            self.controller.reset()
+
     def _on_arm(self) -> None:
+        self.unhealthy_sensors = 0
         if self.controller is not None:
             self.controller.reset()
 
     # ---- parameter side effects ---------------------------------------------------------------
+    def _param_problem(self, name: str, value: float) -> str | None:
+        """A ``VEH_*`` value that would take the model out of its well-defined region
+        (``sitl_plant.firmware.ranges``), or None."""
+        spec = self.params.spec(name)
+        if spec.vehicle_field is None:
+            return None
+        candidate = self.params.vehicle_params(self.base_params).replace(
+            **{spec.vehicle_field: float(value)})
+        return vehicle_problem(candidate, self.physics_dt_s, self.tick_s)
+
     def _on_param_changed(self, name: str, value: float) -> None:
         if name.startswith("SIM_WIND_"):
             self._rebuild_wind()

@@ -151,6 +151,9 @@ def test_that_the_param_server_lists_reads_sets_and_reports_changes():
     table = ParamTable(build_specs(load_vehicle()))
     server = ParamServer(table, w.emit, counters, lambda n, v: changes.append((n, v)))
     server.on_param_request_list(w.msg(w.tx.param_request_list_encode(1, 1)))
+    server.on_param_request_list(w.msg(w.tx.param_request_list_encode(1, 1)))  # no extra work
+    for k in range(len(table)):  # streamed incrementally, a few per tick
+        server.tick(k * 0.004)
     values = w.received("PARAM_VALUE")
     assert [v.param_index for v in values] == list(range(len(table)))
     assert {v.param_count for v in values} == {len(table)}
@@ -163,10 +166,12 @@ def test_that_the_param_server_lists_reads_sets_and_reports_changes():
     server.on_param_set(w.msg(w.tx.param_set_encode(1, 1, b"COM_OF_LOSS_T", 1e6, 9)))
     server.on_param_set(w.msg(w.tx.param_set_encode(1, 1, b"COM_OF_LOSS_T", math.nan, 9)))
     server.on_param_set(w.msg(w.tx.param_set_encode(1, 1, b"NOPE", 1.0, 9)))
-    a, b = w.received("PARAM_VALUE")
-    assert a.param_value == 60.0 and b.param_value == 60.0  # clamped, then refused unchanged
+    server.on_param_set(w.msg(w.tx.param_set_encode(1, 1, b"COM_OF_LOSS_T", 60.0, 9)))
+    a, b, c = w.received("PARAM_VALUE")
+    assert a.param_value == 0.5 and b.param_value == 0.5  # out of range, non-finite: refused
+    assert c.param_value == 60.0  # the range's end is inside
     assert changes == [("COM_OF_LOSS_T", 60.0)]
-    assert counters["param_rejected"] == 1 and counters["unknown_param"] == 1
+    assert counters["param_rejected"] == 2 and counters["unknown_param"] == 1
 
 
 # ---- offboard ---------------------------------------------------------------------------------

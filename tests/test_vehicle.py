@@ -196,6 +196,7 @@ def test_that_parameters_list_read_and_set_follow_the_protocol():
     v = make_vehicle()
     g = LockstepGcs(v)
     g.send(g.mav.param_request_list_encode(1, 1))
+    g.run(0.5)  # the list is streamed a few values per tick
     values = g.of_type("PARAM_VALUE")
     n = values[0].param_count
     assert sorted(p.param_index for p in values) == list(range(n))
@@ -209,10 +210,13 @@ def test_that_parameters_list_read_and_set_follow_the_protocol():
     mark = len(g.received)
     g.send(g.mav.param_request_read_encode(1, 1, b"", one.param_index))
     assert g.of_type("PARAM_VALUE", mark)[0].param_id == "SIM_WIND_DIR"
-    assert g.set_param("COM_OF_LOSS_T", 1e6)[-1].param_value == 60.0  # clamped to its range
-    assert g.set_param("COM_OF_LOSS_T", NAN)[-1].param_value == 60.0  # refused, unchanged
+    mark = len(g.received)
+    assert g.set_param("COM_OF_LOSS_T", 1e6)[-1].param_value == 0.5  # out of range: refused
+    assert any("COM_OF_LOSS_T" in t.text and "outside" in t.text
+               for t in g.of_type("STATUSTEXT", mark))
+    assert g.set_param("COM_OF_LOSS_T", NAN)[-1].param_value == 0.5  # refused, unchanged
     assert g.set_param("NO_SUCH_PARAM", 1.0) == []
-    assert v.counters["unknown_param"] == 1 and v.counters["param_rejected"] == 1
+    assert v.counters["unknown_param"] == 1 and v.counters["param_rejected"] == 2
     # a physical parameter reaches the plant
     g.set_param("VEH_MASS_KG", 0.8)
     assert v.vehicle_params.mass_kg == pytest.approx(0.8)

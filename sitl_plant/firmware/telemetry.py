@@ -251,7 +251,7 @@ class TelemetryServer:
             a, g = imu.accel_frd_mps2.tolist(), imu.gyro_frd_rad_s.tolist()
             mag = (s.rotation_for(tr.quaternion).T @ MAG_FIELD_NED_GAUSS).tolist()
             alt = self.home.alt_m - float(tr.position_ned_m[2])
-            pressure_hpa = 1013.25 * (1.0 - 2.25577e-5 * alt) ** 5.25588
+            pressure_hpa = 1013.25 * max(0.0, 1.0 - 2.25577e-5 * alt) ** 5.25588
             self._emit(msg, time_usec=int(round(imu.t_s * 1e6)), xacc=a[0],
                        yacc=a[1], zacc=a[2],
                        xgyro=g[0], ygyro=g[1], zgyro=g[2],
@@ -277,7 +277,8 @@ class TelemetryServer:
             sensors = SYS_STATUS_SENSORS
             self._emit(msg, onboard_control_sensors_present=sensors,
                        onboard_control_sensors_enabled=sensors,
-                       onboard_control_sensors_health=sensors, load=0,
+                       onboard_control_sensors_health=sensors & ~getattr(
+                           st, "unhealthy_sensors", 0), load=0,
                        voltage_battery=clamp_int(s.battery_reading.voltage_v * 1000, 0, 65534),
                        current_battery=clamp_int(s.battery_reading.current_a * 100, -1, 32767),
                        battery_remaining=self.battery_remaining_pct(),
