@@ -60,6 +60,8 @@ from sitl_plant.firmware import guard
 from sitl_plant.firmware.commands import CommandServer
 from sitl_plant.firmware.geo import EARTH_RADIUS_M, Home
 from sitl_plant.firmware.link import Link
+from sitl_plant.firmware.limits import SetpointLimits
+from sitl_plant.firmware.mission_check import item_problem
 from sitl_plant.firmware.missions import MISSION_MAX_RETRIES, MISSION_RETRY_S, MissionServer
 from sitl_plant.firmware.offboard import Offboard
 from sitl_plant.firmware.params import ParamServer
@@ -205,6 +207,7 @@ VEHICLE_COUNTERS = (
     "failsafe_events",
     "mission_items_received",
     "state_faults",
+    "mission_items_refused",
 )
 
 
@@ -264,11 +267,14 @@ class Vehicle:
         self.offboard = Offboard(self.counters, now, self.truth,
                                  lambda: self.plant.params.max_motor_voltage_v,
                                  lambda: self.controller is not None,
-                                 lambda target, t: self.commander.on_setpoint(target, t))
+                                 lambda target, t: self.commander.on_setpoint(target, t),
+                                 limits=lambda: SetpointLimits.from_params(self.params.get))
         self.missions = MissionServer(
             emit, status, self.counters, now, home, lambda: self.params.get("NAV_ACC_RAD"),
             is_active=lambda: self.commander.mission_active,
-            on_cleared=lambda: self.commander.on_mission_cleared())
+            on_cleared=lambda: self.commander.on_mission_cleared(),
+            check_item=lambda item: item_problem(item, home, self.params.get("GF_MAX_HOR_DIST"),
+                                                 self.params.get("GF_MAX_VER_DIST")))
         self.commander = Commander(
             self.counters, now, status, self.params.get, self.truth,
             lambda: self.plant.params.ground_down_m, c.home_alt_m, self.offboard,

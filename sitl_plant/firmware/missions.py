@@ -8,8 +8,10 @@ MISSION_REQUEST_LIST -> MISSION_COUNT -> MISSION_REQUEST_INT / MISSION_REQUEST -
 integer x / y (degrees x 10^7, or 10^-4 m in LOCAL_NED).
 
 ``progress(position_ned_m)`` advances the mission flown in AUTO MISSION and returns a
-``MissionStep`` for the commander (fly to a target, land, or finished).  Item checks beyond the
-protocol (later) belong in ``on_mission_item_int``.
+``MissionStep`` for the commander (fly to a target, land, or finished).  Each item received is
+checked by ``check_item`` (the vehicle's: ``sitl_plant.firmware.mission_check``); a bad one is
+answered with MISSION_ACK of the matching error and a STATUSTEXT, the upload ends and the
+mission flown before stays intact.
 """
 
 from __future__ import annotations
@@ -69,7 +71,8 @@ class MissionServer:
     def __init__(self, emit: Emit, status: Status,
                  counters: dict[str, int], now_s: Callable[[], float], home: Home,
                  acceptance_radius_m: Callable[[], float], is_active: Callable[[], bool],
-                 on_cleared: Callable[[], None]) -> None:
+                 on_cleared: Callable[[], None],
+                 check_item: Callable[[dict], tuple[int, str] | None] | None = None) -> None:
         self._emit = emit
         self._status = status
         self.counters = counters
@@ -78,6 +81,7 @@ class MissionServer:
         self._acceptance_radius_m = acceptance_radius_m
         self._is_active = is_active
         self._on_cleared = on_cleared
+        self._check_item = check_item
         self.mission: list[dict] = []
         self.current = 0
         self._upload: _Upload | None = None
@@ -142,6 +146,10 @@ class MissionServer:
                 self._request_item(self._now_s())
             return
         x, y = (m.x, m.y)
+        if scale_float and not finite(x, y):
+            self._refuse(m, (mv.MAV_MISSION_INVALID_PARAM5_X if not finite(x)
+                             else mv.MAV_MISSION_INVALID_PARAM6_Y, "x / y not finite"))
+            return
         if scale_float:
             local = m.frame in (mv.MAV_FRAME_LOCAL_NED,)
             f = 1e4 if local else 1e7
@@ -153,6 +161,10 @@ class MissionServer:
             "param1": float(m.param1), "param2": float(m.param2), "param3": float(m.param3),
             "param4": float(m.param4), "x": int(x), "y": int(y), "z": float(m.z),
         }
+        bad = self._check_item(item) if self._check_item is not None else None
+        if bad is not None:
+            self._refuse(m, bad)
+            return
         up.items.append(item)
         up.retries = 0
         self.counters["mission_items_received"] += 1
@@ -165,6 +177,14 @@ class MissionServer:
         self._ack(m, mv.MAV_MISSION_ACCEPTED)
         self._status(mv.MAV_SEVERITY_INFO, f"Mission accepted: {len(self.mission)} items")
         self.emit_current()
+
+    def _refuse(self, m, bad: tuple[int, str]) -> None:
+        """End the upload on a bad item (the earlier mission stays)."""
+        result, why = bad
+        self._upload = None
+        self.counters["mission_items_refused"] = self.counters.get("mission_items_refused", 0) + 1
+        self._ack(m, result)
+        self._status(mv.MAV_SEVERITY_WARNING, f"Mission item {m.seq} refused: {why}")
 
     def on_mission_item(self, m) -> None:
         self.on_mission_item_int(m, scale_float=True)

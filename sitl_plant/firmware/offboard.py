@@ -5,7 +5,8 @@ A setpoint is stored in any mode and flown in OFFBOARD (``sitl_plant.firmware.co
 invalid one (non-finite field, bad frame, mask or group) is counted in ``invalid_setpoint`` and
 dropped; one out of range is clipped and counted in ``clamped_setpoint``; attitude and position
 setpoints need an on-board controller (``rejected_no_controller`` otherwise).  Every accepted
-setpoint is reported to ``on_accept(target, t_s)``.  Further setpoint limits belong here (later).
+setpoint is reported to ``on_accept(target, t_s)``.  Attitude, rate, speed and thrust are
+clipped to the vehicle's limits (``limits()``: ``sitl_plant.firmware.limits.SetpointLimits``).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 from core.setpoints import AttitudeTarget, MotorTarget, PositionTarget, Target
 from links import mavlink as mv
 from sitl_plant.firmware.commands import finite
+from sitl_plant.firmware.limits import SetpointLimits, clip_rates, clip_tilt, clip_velocity
 from sitl_plant.model import Truth
 
 #: positions beyond +-10 km and speeds beyond 100 m/s are clipped
@@ -35,8 +37,10 @@ class Offboard:
     def __init__(self, counters: dict[str, int], now_s: Callable[[], float],
                  truth: Callable[[], Truth], max_motor_voltage_v: Callable[[], float],
                  has_controller: Callable[[], bool],
-                 on_accept: Callable[[Target, float], None]) -> None:
+                 on_accept: Callable[[Target, float], None],
+                 limits: Callable[[], SetpointLimits] = SetpointLimits) -> None:
         self.counters = counters
+        self._limits = limits
         self._now_s = now_s
         self._truth = truth
         self._vmax = max_motor_voltage_v
@@ -97,13 +101,21 @@ class Offboard:
                 self.counters["invalid_setpoint"] += 1
                 return
             q = q / norm
-        if not 0.0 <= thrust <= 1.0:
+        lim = self._limits()
+        if not ignore_att:
+            q, tilted = clip_tilt(q, lim.tilt_rad)
+            if tilted:
+                self.counters["clamped_setpoint"] += 1
+        if not 0.0 <= thrust <= lim.thrust_max:
             self.counters["clamped_setpoint"] += 1
-            thrust = min(max(thrust, 0.0), 1.0)
+            thrust = min(max(thrust, 0.0), lim.thrust_max)
         body_rates = None
         if not ignore_rates:
             body_rates = np.where([(mask >> i) & 1 == 0 for i in range(3)], rates, 0.0)
             body_rates = np.nan_to_num(body_rates)
+            body_rates, clipped = clip_rates(body_rates, lim)
+            if clipped:
+                self.counters["clamped_setpoint"] += 1
         self.accept(AttitudeTarget(q, body_rates, thrust))
 
     def on_set_position_target_local_ned(self, m) -> None:
@@ -138,6 +150,9 @@ class Offboard:
             self.counters["clamped_setpoint"] += 1
             pos = np.clip(pos, -limit, limit)
             vel = np.clip(vel, -SPEED_LIMIT_MPS, SPEED_LIMIT_MPS)
+        vel, clipped = clip_velocity(vel, self._limits())
+        if clipped:
+            self.counters["clamped_setpoint"] += 1
         self.accept(PositionTarget(pos if use_pos else None, vel, yaw))
 
     HANDLERS = {
