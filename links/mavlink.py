@@ -16,7 +16,11 @@ environment variable is read.
   10 us since 2015-01-01; give ``signing_time_s`` (a function returning seconds since the Unix
   epoch, e.g. ``RealTimeClock.wall_time_s``) so it follows the wall clock as the spec asks.
   Verification is done here rather than by pymavlink, whose check records a stream's timestamp
-  before checking the signature (so one forged frame could lock a stream out).
+  before checking the signature (so one forged frame could lock a stream out).  With a
+  ``signing_state`` (``links.signing_state.SigningState``, a file) the last timestamps survive
+  a restart, so a frame captured before it cannot be replayed after it.
+  ``SignedPeerFilter(key)`` is the same check on a raw datagram, for a ``udpin`` transport's
+  ``peer_filter``: only an authenticated, fresh frame moves the reply address.
 * A fast path (``WireLayout``): ``pack`` and ``decode`` pack / unpack the payload with one
   precompiled ``struct.Struct`` per message (pymavlink's own wire format and CRC extra), build
   the MAVLink 2 header and the X.25 CRC here (``x25_crc``: stdlib ``binascii``), and skip
@@ -332,6 +336,7 @@ class MavlinkCodec:
         link_id: int = 0,
         signing_time_s: Callable[[], float] | None = None,
         accept_unsigned: Iterable[int] = (),
+        signing_state=None,
     ) -> None:
         if not (0 <= system_id <= 255 and 0 <= component_id <= 255):
             raise ValueError(f"system/component ids must be 0..255, got {system_id}/{component_id}")
@@ -353,6 +358,12 @@ class MavlinkCodec:
             self._tx.signing.link_id = int(link_id) & 0xFF
         self._streams: dict[tuple[int, int, int], int] = {}
         self.counters: dict[str, int] = dict.fromkeys(COUNTER_NAMES, 0)
+        #: ``links.signing_state.SigningState`` or None: timestamps kept across restarts
+        self.signing_state = signing_state
+        if signing_state is not None and self.signing_key is not None:
+            own, streams = signing_state.load()
+            self._streams.update(streams)
+            self._tx.signing.timestamp = max(int(self._tx.signing.timestamp), own)
 
     # ---- building and encoding ----------------------------------------------------------------
     @property
@@ -530,6 +541,49 @@ class MavlinkCodec:
             return False
         self._streams[key] = timestamp
         self._tx.signing.timestamp = max(own, timestamp)
+        if self.signing_state is not None:
+            self.signing_state.note(key, timestamp, int(self._tx.signing.timestamp))
+        return True
+
+
+def signed_frame_parts(data: bytes) -> tuple[bytes, int, tuple[int, int, int]] | None:
+    """(frame, timestamp, (link_id, sysid, compid)) of the signed MAVLink 2 frame that opens
+    ``data``, or None when it does not open with one."""
+    if len(data) < HEADER_LEN_V2 + CRC_LEN + SIGNATURE_LEN or data[0] != PROTOCOL_MARKER_V2 \
+            or not data[2] & IFLAG_SIGNED:
+        return None
+    end = HEADER_LEN_V2 + data[1] + CRC_LEN + SIGNATURE_LEN
+    if len(data) < end:
+        return None
+    frame = bytes(data[:end])
+    tlow, thigh = struct.unpack("<IH", frame[-12:-6])
+    return frame, tlow + (thigh << 32), (frame[-SIGNATURE_LEN], frame[5], frame[6])
+
+
+def signature_valid(frame: bytes, key: bytes) -> bool:
+    """Whether a whole signed MAVLink 2 ``frame`` carries ``key``'s signature."""
+    return hashlib.sha256(key + frame[:-6]).digest()[:6] == frame[-6:]
+
+
+class SignedPeerFilter:
+    """A ``udpin`` ``peer_filter``: True only for a datagram opening with a frame signed with
+    ``key`` whose timestamp is newer than any this filter accepted for its stream (so a
+    replayed frame from elsewhere does not move the reply address either)."""
+
+    def __init__(self, key: bytes) -> None:
+        if len(key) != 32:
+            raise ValueError(f"signing key must be 32 bytes, got {len(key)}")
+        self.key = bytes(key)
+        self._last: dict[tuple[int, int, int], int] = {}
+
+    def __call__(self, data: bytes) -> bool:
+        parts = signed_frame_parts(data)
+        if parts is None:
+            return False
+        frame, ts, stream = parts
+        if not signature_valid(frame, self.key) or ts <= self._last.get(stream, -1):
+            return False
+        self._last[stream] = ts
         return True
 
 

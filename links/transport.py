@@ -62,6 +62,8 @@ _V2_HEADER_BYTES = 10
 _CRC_BYTES = 2
 _SIGNATURE_BYTES = 13
 _UDP_MAX_DATAGRAM = 65535
+#: datagrams read by one ``receive`` call at most (the rest wait for the next call)
+_UDP_MAX_PER_RECEIVE = 1024
 _SERIAL_READ_BYTES = 4096
 _SERIAL_WRITE_TIMEOUT_S = 0.5
 
@@ -312,7 +314,7 @@ class _UdpTransport(_TransportBase):
         if self._closed:
             return []
         frames: list[bytes] = []
-        while True:
+        for _ in range(_UDP_MAX_PER_RECEIVE):  # bounded: a flood cannot hold the caller here
             try:
                 data, addr = self._sock.recvfrom(_UDP_MAX_DATAGRAM)
             except (BlockingIOError, InterruptedError):

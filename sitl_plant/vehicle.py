@@ -47,8 +47,10 @@ from core.rotations import quat_to_euler_scalar
 from core.setpoints import MotorTarget
 from core.vehicle import VehicleParams
 from links import mavlink as mv
+from links.signing_state import SigningState
 from sitl_plant import kernels
 from sitl_plant.errors import PlantConfigError
+from sitl_plant.firmware import guard
 from sitl_plant.firmware.commander import (
     FORCE_DISARM_MAGIC,
     GROUND_TOLERANCE_M,
@@ -56,16 +58,16 @@ from sitl_plant.firmware.commander import (
     Commander,
     FlightMode,
 )
-from sitl_plant.firmware import guard
 from sitl_plant.firmware.commands import CommandServer
 from sitl_plant.firmware.geo import EARTH_RADIUS_M, Home
-from sitl_plant.firmware.link import Link
 from sitl_plant.firmware.limits import SetpointLimits
+from sitl_plant.firmware.link import Link
 from sitl_plant.firmware.mission_check import item_problem
 from sitl_plant.firmware.missions import MISSION_MAX_RETRIES, MISSION_RETRY_S, MissionServer
 from sitl_plant.firmware.offboard import Offboard
 from sitl_plant.firmware.params import ParamServer
 from sitl_plant.firmware.ranges import vehicle_problem
+from sitl_plant.firmware.ratelimit import RateLimiter
 from sitl_plant.firmware.sensing import SENSOR_STREAMS, SensorSuite
 from sitl_plant.firmware.telemetry import (
     CAPABILITIES,
@@ -148,6 +150,9 @@ class VehicleConfig:
     home_lon_deg: float = 8.545594
     home_alt_m: float = 488.0
     signing_key: bytes | None = None
+    #: with a key: the file keeping the signing timestamps across restarts
+    #: (``links.signing_state``); None keeps them in memory only
+    signing_state_path: str | None = None
     #: armed in POSCTL / LOITER, a fresh setpoint switches to OFFBOARD (for simple GCS loops)
     offboard_on_setpoint: bool = False
     heartbeat_rate_hz: float = 1.0
@@ -208,6 +213,8 @@ VEHICLE_COUNTERS = (
     "mission_items_received",
     "state_faults",
     "mission_items_refused",
+    "rate_limited",
+    "rx_budget_dropped",
 )
 
 
@@ -256,9 +263,14 @@ class Vehicle:
         now = self._now_s
 
         # ---- the services ------------------------------------------------------------------
+        state = None
+        if c.signing_key is not None and c.signing_state_path is not None:
+            state = SigningState(c.signing_state_path)
         self.codec = mv.MavlinkCodec(c.system_id, c.component_id, c.signing_key,
-                                     signing_time_s=signing_time_s)
-        self.link = Link(self.codec, self.counters, now)
+                                     signing_time_s=signing_time_s, signing_state=state)
+        if state is not None:
+            state.check_writable()
+        self.link = Link(self.codec, self.counters, now, rate_limit=RateLimiter())
         emit, status = self.link.emit, self.link.status
         self.param_server = ParamServer(ParamTable(build_specs(params)), emit, self.counters,
                                         self._on_param_changed, self._param_problem, status)

@@ -13,6 +13,13 @@ gets ``(t, lag)``: the clock's time since the loop started and how far the vehic
 behind the loop's schedule (s; they run whole on-board ticks, so 0 .. one tick when the loop
 keeps up; a re-anchored schedule, after a stall of more than 0.5 s, starts again from 0), which
 is how ``gcs bench swarm`` checks that the fleet kept real time.
+
+On a real-time clock the work per poll period is bounded: each vehicle handles at most
+``MAX_FRAMES_PER_POLL`` inbound frames per period (the rest are dropped and counted in
+``rx_budget_dropped``), and once a vehicle's budget is spent the wait between deadlines stops
+reading for it.  So a flood of any message kind costs the vehicle a bounded share of each
+period and it keeps real time and its heartbeat (``tests/test_harden_flood.py``).  A
+simulated clock has no budget (lockstep runs see every frame).
 """
 
 from __future__ import annotations
@@ -29,6 +36,9 @@ from sitl_plant.vehicle import Vehicle
 
 log = logging.getLogger(__name__)
 
+#: inbound frames one vehicle handles per poll period (4 ms) on a real-time clock at most
+MAX_FRAMES_PER_POLL = 48
+
 
 class FrameTransport(Protocol):
     def send(self, frame: bytes) -> None: ...
@@ -38,13 +48,22 @@ class FrameTransport(Protocol):
     def close(self) -> None: ...
 
 
-def _receive(vehicle: Vehicle, transports: Sequence[FrameTransport]) -> None:
+def _receive(vehicle: Vehicle, transports: Sequence[FrameTransport],
+             budget: dict[int, int] | None = None) -> None:
+    """Hand every transport's frames to ``vehicle``; with a ``budget`` (frames left per
+    vehicle id, spent here) frames beyond it are dropped and counted."""
     for tr in transports:
         try:
             frames = tr.receive()
         except Exception:
             log.warning("receive failed on %r", tr, exc_info=True)
             continue
+        if budget is not None:
+            left = budget.get(id(vehicle), MAX_FRAMES_PER_POLL)
+            if len(frames) > left:
+                vehicle.counters["rx_budget_dropped"] += len(frames) - left
+                frames = frames[:left]
+            budget[id(vehicle)] = left - len(frames)
         for f in frames:
             vehicle.handle_frame(f)
 
@@ -61,11 +80,12 @@ def _send(vehicle: Vehicle, transports: Sequence[FrameTransport]) -> int:
 
 
 def pump_many(step_until: Callable[[float], None],
-              endpoints: Sequence[tuple[Vehicle, Sequence[FrameTransport]]], t_s: float) -> int:
+              endpoints: Sequence[tuple[Vehicle, Sequence[FrameTransport]]], t_s: float,
+              budget: dict[int, int] | None = None) -> int:
     """One exchange for vehicles stepped together by ``step_until`` (a fleet's): inbound
     frames -> each vehicle, step to ``t_s``, each vehicle's frames -> its transports."""
     for vehicle, transports in endpoints:
-        _receive(vehicle, transports)
+        _receive(vehicle, transports, budget)
     step_until(t_s)
     return sum(_send(vehicle, transports) for vehicle, transports in endpoints)
 
@@ -87,7 +107,8 @@ def _run(step_until: Callable[[float], None], t0_s: float,
         now = clock.now() - start
         if duration_s is not None and now >= duration_s:
             break
-        pump_many(step_until, endpoints, t0_s + now)
+        budget: dict[int, int] | None = {} if clock.is_realtime else None
+        pump_many(step_until, endpoints, t0_s + now, budget)
         if lag_s is not None and t_now is not None:
             done = clock.now()
             lag_s.append((done - origin, done - start - (t_now() - t0_s)))
@@ -96,24 +117,31 @@ def _run(step_until: Callable[[float], None], t0_s: float,
         if clock.now() > nxt + 0.5:  # far behind (suspended?): re-anchor instead of bursting
             start = clock.now() - k * poll_period_s
             nxt = start + k * poll_period_s
-        _wait(endpoints, clock, nxt)
+        _wait(endpoints, clock, nxt, budget)
 
 
 def _wait(endpoints: Sequence[tuple[Vehicle, Sequence[FrameTransport]]], clock: Clock,
-          until_s: float) -> None:
+          until_s: float, budget: dict[int, int] | None = None) -> None:
     """Sleep until ``until_s``; on the wall clock, wake for every frame that arrives and answer
-    it at once (a TIMESYNC or PING reply need not wait for the next poll period)."""
+    it at once (a TIMESYNC or PING reply need not wait for the next poll period), as long as
+    the vehicles' ``budget`` lasts."""
     fds = [tr.fileno() for _, trs in endpoints for tr in trs
            if callable(getattr(tr, "fileno", None))]
     if not clock.is_realtime or not fds or any(fd is None for fd in fds):
         clock.sleep_until(until_s)
         return
     while (wait := until_s - clock.now()) > 0:
+        live = [(v, trs) for v, trs in endpoints
+                if budget is None or budget.get(id(v), MAX_FRAMES_PER_POLL) > 0]
+        if not live:
+            clock.sleep_until(until_s)
+            return
+        fds = [tr.fileno() for _, trs in live for tr in trs]
         ready, _, _ = select.select(fds, [], [], wait)
         if not ready:
             break
-        for vehicle, transports in endpoints:
-            _receive(vehicle, transports)
+        for vehicle, transports in live:
+            _receive(vehicle, transports, budget)
             _send(vehicle, transports)
 
 

@@ -4,7 +4,9 @@ Services register a handler per message name (``register``); ``handle_frame`` de
 (or several whole frames) with the codec, drops messages addressed to another system or component
 (``not_for_us``), and calls the handler.  Bad input never raises out of ``handle_frame``: a handler
 that raises is counted in ``handler_errors``.  The outbound side is ``emit(name, **fields)``, the
-sink every service writes to; frames wait in order until ``outgoing()``.
+sink every service writes to; frames wait in order until ``outgoing()``.  With a
+``rate_limit`` (``sitl_plant.firmware.ratelimit.RateLimiter``) a message over its sender's and
+kind's rate is dropped before its handler runs (``rate_limited``).
 """
 
 from __future__ import annotations
@@ -40,8 +42,10 @@ class Link:
     """One MAVLink endpoint (``codec``'s sysid / compid) with a handler table and an outbox."""
 
     def __init__(self, codec: mv.MavlinkCodec, counters: dict[str, int],
-                 now_s: Callable[[], float], name: str = "vehicle") -> None:
+                 now_s: Callable[[], float], name: str = "vehicle",
+                 rate_limit=None) -> None:
         self.codec = codec
+        self.rate_limit = rate_limit
         self.system_id = codec.system_id
         self.component_id = codec.component_id
         self.counters = counters
@@ -91,6 +95,11 @@ class Link:
             self.counters["ignored_messages"] += 1
             return
         if name not in UNTARGETED and not self._for_us(m):
+            return
+        rl = self.rate_limit
+        if rl is not None and not rl.allow(
+                (m.get_srcSystem(), m.get_srcComponent(), m.get_msgId()), self._now_s()):
+            self.counters["rate_limited"] = self.counters.get("rate_limited", 0) + 1
             return
         self.counters["messages_handled"] += 1
         handler(m)
