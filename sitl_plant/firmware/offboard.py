@@ -102,10 +102,13 @@ class Offboard:
                 return
             q = q / norm
         lim = self._limits()
-        if not ignore_att:
-            q, tilted = clip_tilt(q, lim.tilt_rad)
-            if tilted:
-                self.counters["clamped_setpoint"] += 1
+        # the tilt limit; in rate-only mode (attitude ignored) a vehicle already beyond it gets
+        # its current attitude pulled back to it and no roll / pitch rate feed-forward
+        q, tilted = clip_tilt(q, lim.tilt_rad)
+        if tilted:
+            self.counters["clamped_setpoint"] += 1
+            if ignore_att:
+                rates = np.array([0.0, 0.0, rates[2]])
         if not 0.0 <= thrust <= lim.thrust_max:
             self.counters["clamped_setpoint"] += 1
             thrust = min(max(thrust, 0.0), lim.thrust_max)
