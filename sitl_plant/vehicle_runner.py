@@ -30,6 +30,7 @@ import threading
 from collections.abc import Callable, Sequence
 from typing import Protocol
 
+from links import mavlink as mv
 from links.clock import Clock
 from sitl_plant.fleet import Fleet
 from sitl_plant.vehicle import Vehicle
@@ -46,6 +47,13 @@ class FrameTransport(Protocol):
     def receive(self) -> list[bytes]: ...
 
     def close(self) -> None: ...
+
+
+def vehicle_peer_filter(signing_key: bytes | None) -> mv.SignedPeerFilter | None:
+    """The ``peer_filter`` of a signed vehicle's ``udpin`` transports (``open_transport(url,
+    peer_filter=...)``): the reply address moves only on a frame signed with the vehicle's key
+    and newer than the last one, so a stranger without the key cannot take the telemetry."""
+    return None if signing_key is None else mv.SignedPeerFilter(signing_key)
 
 
 def _receive(vehicle: Vehicle, transports: Sequence[FrameTransport],
