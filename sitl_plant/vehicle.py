@@ -59,6 +59,7 @@ from sitl_plant.firmware.commander import (
     FlightMode,
 )
 from sitl_plant.firmware.commands import CommandServer
+from sitl_plant.firmware.control import ControlOwner
 from sitl_plant.firmware.geo import EARTH_RADIUS_M, Home
 from sitl_plant.firmware.limits import SetpointLimits
 from sitl_plant.firmware.link import Link
@@ -215,6 +216,7 @@ VEHICLE_COUNTERS = (
     "mission_items_refused",
     "rate_limited",
     "rx_budget_dropped",
+    "foreign_control",
 )
 
 
@@ -300,6 +302,10 @@ class Vehicle:
         self.telemetry = TelemetryServer(
             emit, self.param_server, self.commander, self.sensors, self, self.codec.counters,
             home, c.system_id, c.heartbeat_rate_hz, self.tick_s, self.missions.emit_current)
+        self.control = ControlOwner(c.system_id, lambda: self.commander.armed, now, status,
+                                    self.counters)
+        self.link.gate = self.control.gate
+        self.commands.authorize = self.control.authorize
         self._register()
         self._rebuild_wind()
 
@@ -571,6 +577,7 @@ class Vehicle:
 
     def _on_arm(self) -> None:
         self.unhealthy_sensors = 0
+        self.control.on_arm()
         if self.controller is not None:
             self.controller.reset()
 

@@ -248,3 +248,26 @@ def test_row8_attitude_speed_and_thrust_setpoints_are_clipped_to_the_limits():
     vel = v.offboard.setpoint.velocity_ned_mps
     assert math.hypot(vel[0], vel[1]) == pytest.approx(12.0) and vel[2] == pytest.approx(-3.0)
     assert vel[0] / vel[1] == pytest.approx(30.0 / 40.0)
+
+
+# ---- row 16: two ground stations --------------------------------------------------------------
+def test_row16_a_second_ground_station_is_denied_while_the_first_controls_the_vehicle():
+    v, a = airborne()  # system 255 armed it
+    b = LockstepGcs(v, sysid=42)
+    mark = len(b.received)
+    assert b.command(ref.MAV_CMD_NAV_LAND) == ref.MAV_RESULT_DENIED
+    assert b.command(ref.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196) == ref.MAV_RESULT_DENIED
+    assert "vehicle 1 is controlled by system 255" in texts(b, mark)
+    assert v.armed and v.mode.name == "AUTO_LOITER"
+    before = v.offboard.setpoint
+    b.position_setpoint(50.0, 0.0, -3.0)
+    assert v.offboard.setpoint is before and v.counters["foreign_control"] == 3
+    # read-only requests are still answered
+    assert b.command(ref.MAV_CMD_REQUEST_MESSAGE, ref.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == \
+        ref.MAV_RESULT_ACCEPTED
+    # the controller keeps full control; after it lands and disarms, the other may arm
+    assert a.command(ref.MAV_CMD_NAV_LAND) == ref.MAV_RESULT_ACCEPTED
+    a.run(8.0)
+    assert not v.armed
+    assert b.arm() == ref.MAV_RESULT_ACCEPTED
+    assert a.command(ref.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, NAN) == ref.MAV_RESULT_DENIED

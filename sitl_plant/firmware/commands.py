@@ -4,7 +4,8 @@ A handler takes the seven float params (COMMAND_INT's x and y already read as de
 params 5 and 6) and the on-board time, and returns ``CommandResult``: the MAV_RESULT and,
 optionally, a reply to send after the ACK (e.g. the message a REQUEST_MESSAGE asked for).
 Unregistered commands are acknowledged UNSUPPORTED.  This is the seam for who may command the
-vehicle (later): every command passes through ``CommandServer.run``.
+vehicle: ``authorize((sysid, compid), command) -> bool`` (``sitl_plant.firmware.control``) is
+asked first, and a command it refuses is acknowledged DENIED.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ class CommandServer:
         self.counters = counters
         self._now_s = now_s
         self._handlers: dict[int, CommandHandler] = {}
+        self.authorize: Callable[[tuple[int, int], int], bool] | None = None
 
     def register(self, command: int, handler: CommandHandler) -> None:
         if command in self._handlers:
@@ -63,7 +65,11 @@ class CommandServer:
         self._command(m, int(m.command), p)
 
     def _command(self, m, command: int, p: list[float]) -> None:
-        result, after = self.run(command, p)
+        if self.authorize is not None and not self.authorize(
+                (m.get_srcSystem(), m.get_srcComponent()), command):
+            result, after = DENIED
+        else:
+            result, after = self.run(command, p)
         if result == mv.MAV_RESULT_ACCEPTED:
             self.counters["commands_accepted"] += 1
         elif result == mv.MAV_RESULT_UNSUPPORTED:

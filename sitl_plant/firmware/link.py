@@ -46,6 +46,9 @@ class Link:
                  rate_limit=None) -> None:
         self.codec = codec
         self.rate_limit = rate_limit
+        #: ``gate(message) -> bool``: False drops a message before its handler (who controls
+        #: the vehicle, ``sitl_plant.firmware.control``); None lets everything through
+        self.gate: Callable[[object], bool] | None = None
         self.system_id = codec.system_id
         self.component_id = codec.component_id
         self.counters = counters
@@ -100,6 +103,8 @@ class Link:
         if rl is not None and not rl.allow(
                 (m.get_srcSystem(), m.get_srcComponent(), m.get_msgId()), self._now_s()):
             self.counters["rate_limited"] = self.counters.get("rate_limited", 0) + 1
+            return
+        if self.gate is not None and not self.gate(m):
             return
         self.counters["messages_handled"] += 1
         handler(m)
