@@ -42,7 +42,7 @@ CASES = tuple(Case(m, c, mode) for m in MISSIONS for c in CONTROLLERS for mode i
 
 
 def fly_case(case: Case) -> dict:
-    from gcs.fly import FlyOptions, fly
+    from gcs.flight import FlyOptions, fly
 
     result = fly(FlyOptions(mission=case.mission, controller=case.controller, mode=case.mode,
                             seed=0, write_records=False))

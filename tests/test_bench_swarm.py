@@ -1,5 +1,5 @@
 """The two-process swarm: ``gcs sitl --count N`` reports how it kept time, and the ground half
-(``gcs.fly_swarm.fly_remote``) flies external vehicles through its own link emulators."""
+(``gcs.flight.run.fly_remote``) flies external vehicles through its own link emulators."""
 
 from __future__ import annotations
 
@@ -13,9 +13,10 @@ from netutil import free_udp_port
 
 from gcs.cli import main
 from gcs.errors import BadInputError
-from gcs.fly import FlyOptions
-from gcs.fly_swarm import fly_remote, swarm_from_mission
-from gcs.mission import load_mission
+from gcs.flight.options import FlyOptions
+from gcs.flight.run import fly_remote
+from gcs.flight.swarm import swarm_from_mission
+from gcs.ground.mission import load_mission
 
 SHORT = str(Path(__file__).parent / "data" / "short-hop.yaml")
 
@@ -45,7 +46,7 @@ def test_that_fly_remote_needs_one_url_per_vehicle():
 
 @pytest.mark.realtime
 def test_that_fly_remote_flies_an_external_fleet_whose_truth_its_estimates_track():
-    from gcs.cmd_sitl import build_vehicle
+    from gcs.flight.sitl import build_vehicle
     from links.clock import RealTimeClock
     from links.transport import open_transport
     from sitl_plant.fleet import Fleet
@@ -94,7 +95,7 @@ def test_that_fleet_process_without_realtime_and_count_exits_2(capsys, argv):
     ({"compensated": True}, "compensation"),
 ])
 def test_that_fleet_process_refuses_what_gcs_sitl_cannot_reproduce(change, needle):
-    from gcs.fly_swarm import fleet_process
+    from gcs.flight.fleet import fleet_process
 
     entries = swarm_from_mission(load_mission(SHORT), 2)
     opts = FlyOptions(mission=SHORT, lockstep=False, write_records=False, **change)
@@ -103,7 +104,8 @@ def test_that_fleet_process_refuses_what_gcs_sitl_cannot_reproduce(change, needl
 
 
 def test_that_fleet_process_refuses_vehicles_placed_otherwise():
-    from gcs.fly_swarm import fleet_process, shifted
+    from gcs.flight.fleet import fleet_process
+    from gcs.flight.swarm import shifted
 
     mission = load_mission(SHORT)
     opts = FlyOptions(mission=SHORT, lockstep=False, write_records=False)
@@ -114,7 +116,7 @@ def test_that_fleet_process_refuses_vehicles_placed_otherwise():
 
 
 def test_that_a_repeated_benchmark_n_holds_by_majority_with_median_figures(monkeypatch):
-    import gcs.bench_swarm as bench
+    import gcs.bench.swarm as bench
 
     scripted = iter([
         {"count": 5, "holds": True, "tick_lag_p99_ms": 9.0, "zenoh_latency_p99_ms": 4.0,
@@ -136,7 +138,7 @@ def test_that_a_repeated_benchmark_n_holds_by_majority_with_median_figures(monke
 def test_that_gcs_sitl_flies_the_fnn_attitude_loop_on_board(tmp_path, capsys):
     from fnn.flight import FnnOnboard
     from fnn.pid import OnboardPid
-    from gcs.cmd_sitl import build_vehicle
+    from gcs.flight.sitl import build_vehicle
 
     assert isinstance(build_vehicle(onboard="fnn", realtime_signing=False).controller, FnnOnboard)
     assert isinstance(build_vehicle(realtime_signing=False).controller, OnboardPid)

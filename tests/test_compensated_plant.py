@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fnn.compensation import compensated_net_force_n, plant_correction
-from gcs.fly import compensate
+from gcs.flight.compose import compensate
 from sitl_plant.full import FullModel
 from sitl_plant.integrate import rk4_step
 from sitl_plant.plant import Plant

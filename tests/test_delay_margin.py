@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from fnn.pid import load_pid_config, loop_margins, loop_open_responses
-from gcs.delay_margin import (
+from gcs.studies.delay_margin import (
     delay_margin_table,
     link_loop_responses,
     measured_limits,

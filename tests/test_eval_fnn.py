@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from gcs.eval_fnn import CHAPTER_8, verdicts
+from gcs.studies.eval_fnn import CHAPTER_8, verdicts
 
 
 def _flight(**kw):

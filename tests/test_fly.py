@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from gcs.cli import main
-from gcs.demo import CHAPTER_8_MISSIONS
-from gcs.fly import WALL_CLOCK_FIELDS, FlyOptions, fly
+from gcs.flight import FlyOptions, fly
+from gcs.flight.options import WALL_CLOCK_FIELDS
+from gcs.studies.demo import CHAPTER_8_MISSIONS
 
 SHORT = str(Path(__file__).parent / "data" / "short-hop.yaml")
 
@@ -46,7 +47,7 @@ def test_that_lockstep_flights_are_byte_identical_for_a_seed():
 def test_that_a_run_directory_holds_tlog_timeseries_metrics_and_plots(tmp_path):
     from pymavlink import mavutil
 
-    from gcs.records import read_timeseries
+    from gcs.records.rundir import read_timeseries
 
     out = tmp_path / "run"
     r = fly(FlyOptions(mission=SHORT, out_dir=out))

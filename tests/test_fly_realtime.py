@@ -29,7 +29,7 @@ def _stop(proc: subprocess.Popen) -> None:
 
 
 def test_that_a_separate_zenoh_session_sees_attitude_at_50_hz_and_the_link_at_1_hz(tmp_path):
-    from gcs.telemetry import collect
+    from gcs.telemetry.publisher import collect
     from links.zenoh_session import Role, ZenohOptions, free_loopback_endpoint, open_session
 
     endpoint = free_loopback_endpoint()
@@ -55,7 +55,7 @@ def test_that_a_separate_zenoh_session_sees_attitude_at_50_hz_and_the_link_at_1_
 def test_that_a_killed_realtime_flight_keeps_its_records_up_to_the_last_second(tmp_path):
     from pymavlink import mavutil
 
-    from gcs.records import read_timeseries
+    from gcs.records.rundir import read_timeseries
 
     out = tmp_path / "killed"
     proc = _gcs("fly", str(DATA / "hover.yaml"), "--realtime", "--quiet", "--no-zenoh",

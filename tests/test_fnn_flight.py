@@ -22,7 +22,7 @@ from fnn.flight import (
 )
 from fnn.hierarchy import GROUPS, LOOPS, load_config, teacher_output
 from gcs.cli import main
-from gcs.fly import FlyOptions, fly
+from gcs.flight import FlyOptions, fly
 
 SHORT = str(Path(__file__).parent / "data" / "short-hop.yaml")
 

@@ -11,7 +11,7 @@ from fnnutil import pitch_response
 from fnn.flight import DEFAULT_WEIGHTS, FnnOnboard, load_weights
 from fnn.hierarchy import LOOPS, load_config
 from fnn.linear import fnn_loop_open_responses, hierarchy_gains
-from gcs.delay_margin import fnn_predicted_limit
+from gcs.studies.delay_margin import fnn_predicted_limit
 from sitl_plant.params import load_vehicle
 from sitl_plant.plant import make_model
 

@@ -24,7 +24,7 @@ from fnn.hierarchy import (
 from fnn.pid import OnboardPid
 from fnn.train import save_weights
 from gcs.cli import main
-from gcs.fly import FlyOptions, fly
+from gcs.flight import FlyOptions, fly
 from sitl_plant.params import load_vehicle
 from sitl_plant.plant import make_model
 

@@ -23,7 +23,7 @@ import pytest
 from netutil import free_udp_port
 
 from gcs.cli import main
-from gcs.latency import LatencyConfig, run_connect, run_embedded, with_fixed_latency
+from gcs.studies.latency import LatencyConfig, run_connect, run_embedded, with_fixed_latency
 from links import mavlink as mv
 from links.profiles import load_profile
 

@@ -21,7 +21,7 @@ from mavsdk.plugins.param import Param  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode, Telemetry  # noqa: E402
 from netutil import free_udp_port  # noqa: E402
 
-from gcs.cmd_sitl import build_vehicle  # noqa: E402
+from gcs.flight.sitl import build_vehicle  # noqa: E402
 from links.clock import RealTimeClock  # noqa: E402
 from links.transport import open_transport  # noqa: E402
 from sitl_plant.vehicle_runner import VehicleThread  # noqa: E402

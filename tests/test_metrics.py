@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from gcs.metrics import (
+from gcs.ground.mission import load_mission_text
+from gcs.records.metrics import (
     FlightLog,
     FlightMetrics,
     Phase,
@@ -18,7 +19,6 @@ from gcs.metrics import (
     phases_from,
     tilt_rad,
 )
-from gcs.mission import load_mission_text
 
 DT = 0.02
 # 20 m north at 2 m/s from the hover point (0, 0, -1); tolerance 0.25 m, hold 1 s

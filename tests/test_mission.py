@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from gcs.errors import BadInputError
-from gcs.mission import (
+from gcs.ground.mission import (
     MISSION_DIR,
     Mission,
     MissionError,

@@ -1,4 +1,4 @@
-"""``gcs monitor`` and ``gcs zenoh-router`` (gcs/cmd_monitor.py).
+"""``gcs monitor`` and ``gcs zenoh-router`` (gcs/cli/monitor.py).
 
 The model is fed synthetic receive times (rates are known by construction); the command is run
 in-process and as a separate process against a TelemetryPublisher on an ephemeral loopback port.
@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 from rich.console import Console
 
-from gcs.cmd_monitor import MonitorModel, json_line, render, run_monitor
-from gcs.telemetry import Received, TelemetryPublisher, wait_for_subscriber
+from gcs.telemetry.monitor import MonitorModel, json_line, render, run_monitor
+from gcs.telemetry.publisher import Received, TelemetryPublisher, wait_for_subscriber
 from links.mavlink import MavlinkCodec
 from links.zenoh_session import Role, ZenohOptions, free_loopback_endpoint
 

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gcs.metrics import Phase
-from gcs.records import (
+from gcs.records.metrics import Phase
+from gcs.records.rundir import (
     METRICS_JSON,
     TIMESERIES_CSV,
     VECTOR_GROUPS,
@@ -246,8 +246,8 @@ def test_default_run_dir_is_named_after_mission_and_time():
 
 
 def test_finish_run_writes_the_metrics_of_the_recorded_flight(tmp_path):
-    from gcs.mission import load_mission_text
-    from gcs.records import finish_run
+    from gcs.ground.mission import load_mission_text
+    from gcs.records.rundir import finish_run
 
     mission = load_mission_text(
         "name: t\nduration_s: 30\ntakeoff_alt_m: 1\nhover_settle_s: 1\n"

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from gcs.cli import main
-from gcs.metrics import Phase, compute_metrics
-from gcs.mission import load_mission
-from gcs.plots import FLIGHT_PNG, MOTORS_PNG, planned_position_ned_m, plot_flight
-from gcs.records import RecordWriter, RunInfo, read_timeseries, write_metrics_json
-from gcs.report import default_report_path, load_runs, render_report
+from gcs.ground.mission import load_mission
+from gcs.records.metrics import Phase, compute_metrics
+from gcs.records.plots import FLIGHT_PNG, MOTORS_PNG, planned_position_ned_m, plot_flight
+from gcs.records.report import default_report_path, load_runs, render_report
+from gcs.records.rundir import RecordWriter, RunInfo, read_timeseries, write_metrics_json
 from links.clock import SimClock
 
 MISSION_YAML = textwrap.dedent("""\

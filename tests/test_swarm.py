@@ -8,15 +8,14 @@ from pathlib import Path
 import pytest
 
 from gcs.cli import main
-from gcs.fly import FlyOptions, fly
-from gcs.fly_swarm import (
-    fly_swarm,
+from gcs.flight import FlyOptions, fly, fly_swarm
+from gcs.flight.swarm import (
     load_swarm,
     shifted,
     swarm_from_mission,
     without_wall_clock,
 )
-from gcs.mission import MissionError, load_mission
+from gcs.ground.mission import MissionError, load_mission
 
 SHORT = str(Path(__file__).parent / "data" / "short-hop.yaml")
 SWARM = "configs/swarms/three-hops.yaml"
@@ -90,7 +89,7 @@ def test_that_bad_swarm_arguments_exit_2(capsys, argv):
 @pytest.mark.realtime
 @pytest.mark.parametrize("layout", ["embedded", "processes"])
 def test_that_the_swarm_benchmark_flies_two_vehicles_in_real_time_for_a_second(layout):
-    from gcs.bench_swarm import run_once
+    from gcs.bench.swarm import run_once
 
     r = run_once(2, seconds=1.0, layout=layout)
     assert r["count"] == 2 and r["zenoh_samples"] > 20  # ~50 per vehicle-second

@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 from gcs.cli import main
-from gcs.mission import load_mission
-from gcs.sweep import (
+from gcs.ground.mission import load_mission
+from gcs.studies.sweep import (
     WALL_CLOCK_COLUMNS,
     ResultStore,
     RunParams,

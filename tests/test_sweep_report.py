@@ -8,9 +8,9 @@ import textwrap
 import pytest
 
 from gcs.cli import main
-from gcs.delay_margin import fnn_predicted_limit, predicted_limit
-from gcs.sweep import ResultStore, RunParams, load_spec_text, write_marker
-from gcs.sweep_report import _log_axis
+from gcs.studies.delay_margin import fnn_predicted_limit, predicted_limit
+from gcs.studies.sweep import ResultStore, RunParams, load_spec_text, write_marker
+from gcs.studies.sweep_report import _log_axis
 
 SPEC = textwrap.dedent("""\
     name: report-test

@@ -1,4 +1,5 @@
-"""The telemetry publisher (gcs/telemetry.py) seen from a second, independent zenoh session.
+"""The telemetry publisher (gcs/telemetry/publisher.py) seen from a second, independent zenoh
+session.
 
 References: the values put into the MAVLink encoder (what a vehicle sends), the encoder's own
 frame bytes, numpy's rad2deg / norm, and counts of what was published.  Ephemeral loopback ports.
@@ -15,7 +16,7 @@ import pytest
 
 from gcs import errors as gcs_errors
 from gcs.cli import main
-from gcs.telemetry import (
+from gcs.telemetry.publisher import (
     KEY_RAW,
     DropOldestQueue,
     TelemetryPublisher,

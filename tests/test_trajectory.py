@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gcs.mission import Leg
-from gcs.trajectory import LegProfile
+from gcs.ground.mission import Leg
+from gcs.ground.trajectory import LegProfile
 
 
 @pytest.mark.parametrize(("length", "speed", "accel"), [(66.15, 3.5, 1.75), (2.0, 3.5, 1.75),

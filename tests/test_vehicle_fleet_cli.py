@@ -9,7 +9,7 @@ import pytest
 from pymavlink.dialects.v20 import common as ref
 
 from gcs.cli import main
-from gcs.cmd_sitl import build_vehicle, load_wind_file, offset_port
+from gcs.flight.sitl import build_vehicle, load_wind_file, offset_port
 
 
 def _bound_pair():

@@ -13,7 +13,7 @@ import socket
 import pytest
 import zenoh
 
-from gcs.telemetry import collect, wait_for_subscriber
+from gcs.telemetry.publisher import collect, wait_for_subscriber
 from links.zenoh_session import (
     DEFAULT_ENDPOINT,
     Role,

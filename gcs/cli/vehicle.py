@@ -1,0 +1,92 @@
+"""``gcs status`` and ``gcs params list|get|set`` against a running vehicle."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import typer
+
+from gcs.errors import BadInputError
+
+params_app = typer.Typer(rich_markup_mode=None, help="Read and set a running vehicle's parameters.",
+                         no_args_is_help=True)
+
+CONNECT_HELP = "the vehicle's MAVLink URL, e.g. udpin:127.0.0.1:14550"
+
+
+def status(
+    connect: str = typer.Option(..., "--connect", help=CONNECT_HELP),
+    timeout_s: float = typer.Option(5.0, "--timeout-s"),
+    as_json: bool = typer.Option(False, "--json"),
+) -> None:
+    """Heartbeat, arming, mode and message rates of a running vehicle."""
+    from gcs.ground.client import VehicleClient
+
+    with VehicleClient(connect, timeout_s=timeout_s) as c:
+        s = c.status()
+    d = {"system_id": s.system_id, "component_id": s.component_id, "armed": s.armed,
+         "custom_mode": s.custom_mode, "px4_main_mode": (s.custom_mode >> 16) & 0xFF,
+         "autopilot": s.autopilot, "type": s.vehicle_type, "system_status": s.system_status,
+         "message_rates_hz": s.messages}
+    if as_json:
+        print(json.dumps(d))
+        return
+    print(f"vehicle {s.system_id}/{s.component_id}: {'ARMED' if s.armed else 'disarmed'}, "
+          f"PX4 main mode {d['px4_main_mode']}, status {s.system_status}")
+    for k, v in s.messages.items():
+        print(f"  {k:24s} {v:6.1f} Hz")
+
+
+@params_app.command("list")
+def params_list(
+    connect: str = typer.Option(..., "--connect", help=CONNECT_HELP),
+    timeout_s: float = typer.Option(5.0, "--timeout-s"),
+    as_json: bool = typer.Option(False, "--json"),
+) -> None:
+    """Every parameter of the vehicle."""
+    from gcs.ground.client import VehicleClient
+
+    with VehicleClient(connect, timeout_s=timeout_s) as c:
+        values = c.params()
+    if as_json:
+        print(json.dumps(values))
+    else:
+        for k in sorted(values):
+            print(f"{k:16s} {values[k]:g}")
+
+
+@params_app.command("get")
+def params_get(
+    name: str = typer.Argument(...),
+    connect: str = typer.Option(..., "--connect", help=CONNECT_HELP),
+    timeout_s: float = typer.Option(5.0, "--timeout-s"),
+) -> None:
+    """One parameter's value."""
+    _check_name(name)
+    from gcs.ground.client import VehicleClient
+
+    with VehicleClient(connect, timeout_s=timeout_s) as c:
+        print(f"{name} {c.get(name):g}")
+
+
+@params_app.command("set")
+def params_set(
+    name: str = typer.Argument(...),
+    value: float = typer.Argument(...),
+    connect: str = typer.Option(..., "--connect", help=CONNECT_HELP),
+    timeout_s: float = typer.Option(5.0, "--timeout-s"),
+) -> None:
+    """Set a parameter; prints the value the vehicle confirms."""
+    _check_name(name)
+    if not math.isfinite(value):
+        raise BadInputError(f"value: must be a finite number, got {value}")
+    from gcs.ground.client import VehicleClient
+
+    with VehicleClient(connect, timeout_s=timeout_s) as c:
+        print(f"{name} {c.set(name, value):g}")
+
+
+def _check_name(name: str) -> None:
+    if not name or len(name) > 16 or not name.isascii():
+        raise BadInputError(f"parameter name: 1..16 ASCII characters, got {name!r}")

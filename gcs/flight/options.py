@@ -1,0 +1,101 @@
+"""What a flight is asked to do: ``FlyOptions``, their validation, and the run's constants.
+
+The choices are ``core.modes`` enums (``StrEnum``: a member equals its CLI spelling, so
+``FlyOptions(mode="offboard-attitude")`` still works); ``validate_options`` turns a bad spelling
+into a one-line :class:`gcs.errors.BadInputError` naming the option.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from enum import StrEnum
+from pathlib import Path
+from typing import Any
+
+from core.modes import ControllerName, ControlMode, OnboardName, PlantModel, choices
+from gcs.errors import BadInputError
+
+#: a fixed epoch for lockstep tlog timestamps (2026-01-01T00:00:00Z), so records are reproducible
+LOCKSTEP_EPOCH_S = 1767225600.0
+#: metrics that measure the machine, not the flight (excluded from the determinism promise)
+WALL_CLOCK_FIELDS = ("wall_time_s", "realtime_factor")
+
+
+class PlotMode(StrEnum):
+    """When a run directory's chapter 8 plots (``gcs.records.plots``) are drawn."""
+
+    #: before ``fly`` returns (the library default: the PNGs are there when it returns)
+    INLINE = "inline"
+    #: by a detached ``python -m gcs.records.plots RUN_DIR`` child started as the flight ends,
+    #: reading the records back (``gcs fly``'s default: off the command's critical path)
+    BACKGROUND = "background"
+    #: not at all (``gcs report`` draws missing plots)
+    NONE = "none"
+
+
+@dataclass(frozen=True)
+class FlyOptions:
+    mission: str | Path
+    controller: ControllerName = ControllerName.PID
+    mode: ControlMode = ControlMode.OFFBOARD_MOTORS
+    plant: PlantModel = PlantModel.FULL
+    link: str | None = None  # default: the mission's
+    link_profile: Any | None = None  # a built links.profiles.LinkProfile (sweeps); over ``link``
+    lockstep: bool = True
+    seed: int = 0
+    connect: str | None = None
+    out_dir: Path | None = None
+    write_records: bool = True
+    predict: bool = True
+    sensor_noise: bool = True
+    mass_scale: float = 1.0
+    motor_thrust_factor: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    latency_ms: float | None = None  # override both directions' one-way latency
+    extra_wind_ned_mps: tuple[float, float, float] | None = None
+    controller_file: Path | None = None
+    save_adapted: Path | None = None
+    telemetry: object | None = None  # a gcs.telemetry.publisher.TelemetryPublisher, or None
+    on_tick: Callable[[Any, float], None] | None = None  # (GroundStation, t_s) per tick
+    stop_after_s: float | None = None  # stop the loop early (tests of killed runs)
+    compensated: bool = False  # the full model's thrust corrected by the chapter 6 network
+    #: the vehicle's on-board loops: pid, fnn (FnnOnboard), or auto: the fuzzy-neural
+    #: attitude loop when the ground flies fnn / fnn-static, else the cascaded PID
+    onboard: OnboardName = OnboardName.AUTO
+    plots: PlotMode = PlotMode.INLINE
+
+
+def _member(enum: type[StrEnum], value: object, option: str, what: str) -> StrEnum:
+    try:
+        return enum(value)
+    except ValueError:
+        raise BadInputError(f"{option}: unknown {what} {str(value)!r}; choose {choices(enum)}"
+                            ) from None
+
+
+def validate_options(opts: FlyOptions) -> FlyOptions:
+    """``opts`` with its choices as enum members; :class:`BadInputError` names a bad one."""
+    opts = replace(
+        opts,
+        mode=_member(ControlMode, opts.mode, "--mode", "mode"),
+        plant=_member(PlantModel, opts.plant, "--plant", "plant"),
+        controller=_member(ControllerName, opts.controller, "--controller", "controller"),
+        onboard=_member(OnboardName, opts.onboard, "--onboard", "on-board controller"),
+        plots=_member(PlotMode, opts.plots, "--plots", "plot mode"),
+    )
+    if not (0.1 <= opts.mass_scale <= 10):
+        raise BadInputError(f"mass_scale must be within 0.1..10, got {opts.mass_scale}")
+    if opts.compensated and opts.plant != PlantModel.FULL:
+        raise BadInputError(
+            "--compensated corrects the full model's thrust curve: use --plant full")
+    if opts.latency_ms is not None and not (0 <= opts.latency_ms <= 5000):
+        raise BadInputError(f"latency_ms must be within 0..5000, got {opts.latency_ms}")
+    return opts
+
+
+def onboard_name(opts: FlyOptions) -> OnboardName:
+    """The on-board loops ``opts`` asks for, ``auto`` resolved."""
+    if opts.onboard != OnboardName.AUTO:
+        return OnboardName(opts.onboard)
+    return (OnboardName.FNN if opts.controller in (ControllerName.FNN, ControllerName.FNN_STATIC)
+            else OnboardName.PID)
