@@ -72,7 +72,8 @@ def fly_command(
     from gcs.flight.run import fly
     from gcs.telemetry.publisher import open_telemetry
 
-    telemetry = open_telemetry(zenoh, zenoh_config, zenoh_connect, zenoh_listen)
+    telemetry = open_telemetry(zenoh, zenoh_config, zenoh_connect, zenoh_listen,
+                               lockstep=lockstep and connect is None)
     progress = None
     try:
         on_tick = None

@@ -65,7 +65,8 @@ def fly_swarm_command(
                                      spacing_m)
     if fleet_proc and (lockstep or count is None):
         raise BadInputError("--fleet-process: needs --realtime and --count N")
-    telemetry = open_telemetry(zenoh, zenoh_config, zenoh_connect, zenoh_listen)
+    telemetry = open_telemetry(zenoh, zenoh_config, zenoh_connect, zenoh_listen,
+                               lockstep=lockstep)
     try:
         opts = FlyOptions(mission=mission, controller=controller, mode=mode, plant=plant,
                           link=link, lockstep=lockstep, seed=seed, out_dir=out,

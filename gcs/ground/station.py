@@ -25,10 +25,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.modes import ControlMode, Phase
 from gcs.ground.estimator import StateEstimator
 from gcs.ground.mission import Mission
 from gcs.ground.trajectory import LegProfile, vertical_leg
-from gcs.records.metrics import Phase
 from links import mavlink as mv
 from sitl_plant.control_types import AttitudeTarget, PositionTarget
 from sitl_plant.params import VehicleParams
@@ -45,7 +45,7 @@ GCS_COMPONENT_ID = 190  # MAV_COMP_ID_MISSIONPLANNER
 
 @dataclass(frozen=True)
 class StationConfig:
-    mode: str = "offboard-motors"
+    mode: ControlMode = ControlMode.OFFBOARD_MOTORS
     rate_hz: float = 50.0
     accel_mps2: float = 1.75  # the seed's legs reach 3.5 m/s "in about 2 s"
     target_system: int = 1

@@ -14,6 +14,8 @@ mission's straight legs flown at constant ``speed_mps`` from the first leg's sta
 from __future__ import annotations
 
 import math
+import os
+import sys
 from pathlib import Path
 
 import matplotlib
@@ -102,8 +104,7 @@ def plot_flight(log: FlightLog, mission: Mission, out_dir: str | Path,
         ax.legend(loc="best", fontsize=8)
     fig.suptitle(title)
     flight = out_dir / FLIGHT_PNG
-    fig.savefig(flight, dpi=100)
-    plt.close(fig)
+    _save(fig, flight)
 
     fig, (ax, zoom) = plt.subplots(2, 1, figsize=(10, 7.5))
     fig.subplots_adjust(left=0.08, right=0.98, bottom=0.07, top=0.95, hspace=0.3)
@@ -131,6 +132,37 @@ def plot_flight(log: FlightLog, mission: Mission, out_dir: str | Path,
         a.axvline(0.0, color="k", lw=0.6, alpha=0.5)
         a.legend(loc="best", fontsize=8)
     motors = out_dir / MOTORS_PNG
-    fig.savefig(motors, dpi=100)
-    plt.close(fig)
+    _save(fig, motors)
     return [flight, motors]
+
+
+def _save(fig, path: Path) -> None:
+    """Write the PNG whole or not at all (a reader never sees half a file)."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        fig.savefig(tmp, dpi=100, format="png")
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        tmp.unlink(missing_ok=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m gcs.records.plots RUN_DIR`` with the mission (its JSON) on stdin: the run's
+    plots from its records.  ``gcs fly`` starts it as a detached child when a flight ends
+    (``--plots background``), so the plots cost the command nothing."""
+    from gcs.records.rundir import read_timeseries
+
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 1:
+        print("usage: python -m gcs.records.plots RUN_DIR  (mission JSON on stdin)",
+              file=sys.stderr)
+        return 2
+    run_dir = Path(args[0])
+    mission = Mission.model_validate_json(sys.stdin.buffer.read())
+    plot_flight(read_timeseries(run_dir, mission.ground_down_m), mission, run_dir)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

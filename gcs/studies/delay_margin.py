@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.modes import ControllerName, ControlMode, PlantModel
 from fnn.pid import (
     _W,
     LoopMargins,
@@ -47,9 +48,9 @@ def link_loop_margins(mode: str, config: PidConfig | None = None,
     trip in the model; 0 gives the full delay budget of each loop)."""
     config = config if config is not None else load_pid_config()
     params = params if params is not None else load_vehicle()
-    if mode == "offboard-motors":
+    if mode == ControlMode.OFFBOARD_MOTORS:
         return loop_margins(config.offboard_motors, params, delay_s, motor_lag)
-    if mode == "offboard-attitude":
+    if mode == ControlMode.OFFBOARD_ATTITUDE:
         all_loops = loop_margins(config.offboard_attitude, params, delay_s, motor_lag,
                                  inner=config.onboard)
         return {k: v for k, v in all_loops.items() if not k.startswith("onboard_")}
@@ -75,7 +76,7 @@ def link_loop_responses(mode: str, config: PidConfig, params: VehicleParams, del
     ``predict``: the ground estimator's forward prediction (``gcs/ground/estimator.py``): the
     position fed back is the delayed one plus the delayed velocity times the round trip, i.e. the
     position loops' feedback gains the lead ``1 + s delay_s`` (velocity is not predicted)."""
-    if mode == "offboard-motors":
+    if mode == ControlMode.OFFBOARD_MOTORS:
         gains = config.offboard_motors
         r = loop_open_responses(gains, params, delay_s, motor_lag)
     else:
@@ -180,7 +181,7 @@ def fnn_predicted_limit(mode: str, weights_file=None, params: VehicleParams | No
     return limit_from_responses(mode, responses)
 
 
-def delay_margin_table(modes: Sequence[str] = ("offboard-motors", "offboard-attitude"),
+def delay_margin_table(modes: Sequence[str] = tuple(ControlMode),
                        config: PidConfig | None = None, params: VehicleParams | None = None,
                        motor_lag: bool = True) -> list[dict]:
     """One row per (mode, link loop): crossover, PM, GM, DM at zero link delay."""
@@ -266,14 +267,15 @@ def study_table(rows: Iterable[dict], config: PidConfig | None = None,
                "first_failing_latency_ms": m.first_failing_latency_ms, "runs": m.runs,
                "predicted_delay_margin_ms": None, "limiting_loop": None}
         ctrl = c.get("controller")
-        if ctrl in ("pid", "fnn", "fnn-static") and c.get("mode") is not None:
-            plant = c.get("plant", "full")
-            model = "pid" if ctrl == "pid" else "fnn"  # adaptation is not in the linear model
+        if ctrl in tuple(ControllerName) and c.get("mode") is not None:
+            plant = c.get("plant", PlantModel.FULL)
+            # adaptation is not in the linear model
+            model = "pid" if ctrl == ControllerName.PID else "fnn"
             pred = c.get("predict")
             pred = True if pred is None else bool(pred)  # the sweep's default
             k = (model, c["mode"], plant, pred)
             if k not in cache:
-                lag = plant in (None, "full")
+                lag = plant in (None, PlantModel.FULL)
                 cache[k] = (predicted_limit(c["mode"], config, params, motor_lag=lag,
                                             predict=pred)
                             if model == "pid" else
@@ -328,5 +330,5 @@ def delay_margin_markdown(rows: Sequence[dict]) -> str:
 
 if __name__ == "__main__":  # pragma: no cover - a design aid
     print(delay_margin_markdown(delay_margin_table()))
-    for mode in ("offboard-motors", "offboard-attitude"):
+    for mode in ControlMode:
         print(predicted_limit(mode))

@@ -15,6 +15,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
+from core.modes import ControllerName
 from gcs.flight import FlyOptions, fly
 from links.clock import RealTimeClock
 
@@ -37,8 +38,8 @@ def best_controller() -> str:
     try:
         from fnn.flight import default_weights_available
     except ImportError:
-        return "pid"
-    return "fnn" if default_weights_available() else "pid"
+        return ControllerName.PID
+    return ControllerName.FNN if default_weights_available() else ControllerName.PID
 
 
 class _LiveLine:

@@ -16,12 +16,14 @@ import math
 from collections.abc import Callable
 from pathlib import Path
 
+from core.modes import ControllerName
+
 CHAPTER_8 = ("thesis-no-wind", "thesis-constant-headwind", "thesis-constant-tailwind",
              "thesis-constant-crosswind", "thesis-gusty-headwind", "thesis-gusty-tailwind",
              "thesis-gusty-crosswind")
 APPENDIX_E = ("thesis-15mps-no-wind", "thesis-15mps-headwind", "thesis-15mps-tailwind",
               "thesis-15mps-crosswind")
-CONTROLLERS = ("fnn", "fnn-static", "pid")
+CONTROLLERS = (ControllerName.FNN, ControllerName.FNN_STATIC, ControllerName.PID)
 FIELDS = ("cross_track_rms_m", "cross_track_max_m", "along_track_rms_m", "altitude_max_dev_m",
           "speed_rms_error_mps", "arrival_error_m", "arrival_time_s")
 #: the gusty missions and the error on the axis their gusts act along (``axis_ned`` of the

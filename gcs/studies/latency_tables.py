@@ -14,11 +14,12 @@ import sys
 
 import numpy as np
 
+from core.modes import ControllerName, ControlMode
 from gcs.studies.delay_margin import fnn_predicted_limit, measured_limits, predicted_limit
 from gcs.studies.sweep import read_results
 
-CONTROLLERS = ("pid", "fnn-static", "fnn")
-MODES = ("offboard-motors", "offboard-attitude")
+CONTROLLERS = (ControllerName.PID, ControllerName.FNN_STATIC, ControllerName.FNN)
+MODES = tuple(ControlMode)
 MISSIONS = ("thesis-constant-crosswind", "thesis-gusty-crosswind")
 JITTERS = (0.0, 5.0)
 CROSS_TRACK_LATENCIES_MS = (0, 25, 50, 75, 100, 125, 150, 200, 250)

@@ -44,6 +44,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from core.modes import ControllerName, ControlMode, PlantModel
 from gcs.errors import BadInputError, GcsError
 from gcs.ground.mission import (
     MissionError,
@@ -63,9 +64,9 @@ PART_PREFIX = "part-"
 MARKER_KIND = "gcs-sweep"
 #: columns that measure the machine, not the flight (differ between executors and runs)
 WALL_CLOCK_COLUMNS = ("wall_time_s", "realtime_factor")
-CONTROLLERS = ("pid", "fnn", "fnn-static")
-MODE_NAMES = ("offboard-motors", "offboard-attitude")
-PLANT_NAMES = ("full", "thesis")
+CONTROLLERS = tuple(c.value for c in ControllerName)
+MODE_NAMES = tuple(m.value for m in ControlMode)
+PLANT_NAMES = (PlantModel.FULL.value, PlantModel.THESIS.value)
 #: parameter columns, in table order (``motor_thrust_factor`` is spread over ``_1`` … ``_4``)
 PARAM_NAMES = ("mission", "controller", "mode", "plant", "link", "latency_ms", "jitter_ms",
                "loss", "mass_scale", "motor_thrust_factor", "predict", "seed", "sensor_noise")

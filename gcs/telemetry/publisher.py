@@ -221,7 +221,13 @@ class TelemetryPublisher:
     ``coalesce_s``: once woken, the thread waits this long before sending, so that a loop's
     burst of ``publish_*`` calls is not interleaved with JSON encoding (telemetry latency +2 ms).
     ``state_inline``: ``publish_state`` puts on the caller's thread (see the module docstring);
-    False queues it like everything else."""
+    False queues it like everything else.
+    ``sample_period_s``: publish in batches at most once per this many seconds of the wall
+    clock, each with only the newest sample of every key (the mission events all of them), the
+    older ones counted in ``stats["superseded"]``.  For a lockstep flight, whose simulated
+    50 Hz streams run at many times real time: a monitor still gets every key at up to
+    ``1 / sample_period_s`` Hz, and the encoding no longer competes with the loop for the
+    GIL.  None (default): every sample, as soon as the thread gets to it."""
 
     def __init__(
         self,
@@ -234,6 +240,7 @@ class TelemetryPublisher:
         raw_frames: bool = True,
         coalesce_s: float = 0.002,
         state_inline: bool = True,
+        sample_period_s: float | None = None,
         start: bool = True,
     ) -> None:
         if queue_size < 1 or not link_period_s > 0 or not coalesce_s >= 0:
@@ -265,6 +272,10 @@ class TelemetryPublisher:
         self.published = 0
         self.errors = 0
         self.state_inline = bool(state_inline)
+        if sample_period_s is not None and not sample_period_s > 0:
+            raise ValueError(f"need sample_period_s > 0 or None, got {sample_period_s}")
+        self.sample_period_s = sample_period_s
+        self.superseded = 0
         #: puts made on the caller's thread (the inline states) and their errors; kept apart
         #: from the thread's counters (each is written by one thread only)
         self._inline_published = 0
@@ -326,7 +337,8 @@ class TelemetryPublisher:
         return {"enqueued": q.put_count, "dropped": q.dropped,
                 "published": self.published + self._inline_published,
                 "errors": self.errors + self._inline_errors, "queued": len(q),
-                "high_water": q.high_water, "discarded": self.discarded}
+                "high_water": q.high_water, "discarded": self.discarded,
+                "superseded": self.superseded}
 
     def flush(self, timeout_s: float = 2.0) -> bool:
         """Wait until everything queued so far has been sent (True) or ``timeout_s`` passes."""
@@ -509,16 +521,40 @@ class TelemetryPublisher:
                        "metrics": metrics, **(extra or {})}
             self._put(KEY_MISSION.format(sysid=sysid), dumps(payload), JSON)
 
+    def _newest_per_key(self, batch: list) -> list:
+        """``batch`` without the samples a newer one of the same key supersedes."""
+        seen: set = set()
+        keep = []
+        for item in reversed(batch):
+            key = _sample_key(item)
+            if key is not None:
+                if key in seen:
+                    continue
+                seen.add(key)
+            keep.append(item)
+        self.superseded += len(batch) - len(keep)
+        keep.reverse()
+        return keep
+
     def _run(self) -> None:
+        wall = RealTimeClock()
+        last_batch_s = -math.inf
         while True:
             woke = self.queue.wait(0.5)
             if woke and self.coalesce_s > 0 and not self._stop:
                 # let the loop finish its burst of publish_* calls (and, usually, go to sleep)
                 # before taking the GIL for the encoding; close() cuts this short
                 self._closing.wait(self.coalesce_s)
+            if woke and self.sample_period_s is not None and not self._stop:
+                wait_s = last_batch_s + self.sample_period_s - wall.now()
+                if wait_s > 0:
+                    self._closing.wait(wait_s)
+            last_batch_s = wall.now()
             with self._idle:
                 self._busy = True
             batch = self.queue.drain()
+            if self.sample_period_s is not None:
+                batch = self._newest_per_key(batch)
             for i, item in enumerate(batch):
                 if self._abort:
                     self.discarded += len(batch) - i + len(self.queue.drain())
@@ -534,6 +570,20 @@ class TelemetryPublisher:
                 self._idle.notify_all()
             if self._abort or (self._stop and len(self.queue) == 0):
                 return
+
+
+def _sample_key(item: tuple):
+    """The stream an item belongs to (None: never superseded)."""
+    kind = item[0]
+    if kind == _MSG:
+        msg = item[1]
+        get_type = getattr(msg, "get_type", None)
+        if get_type is None:
+            return None
+        return (_MSG, msg.get_srcSystem(), msg.get_srcComponent(), get_type())
+    if kind in (_STATE, _LINK):
+        return (kind, item[1])
+    return None
 
 
 def _deep_copy(v):
@@ -744,16 +794,25 @@ def bench_enqueue(n: int = 20_000, *, start_worker: bool = True,
     return out
 
 
-def open_telemetry(enabled: bool, config_file=None, connect=None, listen=None
-                   ) -> TelemetryPublisher | None:
+#: a lockstep flight's telemetry: every key at up to 50 Hz of the wall clock
+LOCKSTEP_SAMPLE_PERIOD_S = 0.02
+
+
+def open_telemetry(enabled: bool, config_file=None, connect=None, listen=None,
+                   lockstep: bool = False) -> TelemetryPublisher | None:
     """``gcs fly``'s publisher: the safe defaults (peer, loopback, no multicast) with the
     command line's overrides, or None when ``enabled`` is false or the default session cannot
-    open (logged).  A session the user configured that cannot open is bad input (raised)."""
+    open (logged).  A session the user configured that cannot open is bad input (raised).
+    ``lockstep``: the flight runs faster than real time; publish sampled batches
+    (``sample_period_s``, states queued like the rest) instead of every sample."""
     if not enabled:
         return None
     options = ZenohOptions.from_cli(Role.PUBLISHER, config_file=config_file, connect=connect,
                                     listen=listen)
     try:
+        if lockstep:
+            return TelemetryPublisher(options=options, state_inline=False,
+                                      sample_period_s=LOCKSTEP_SAMPLE_PERIOD_S)
         return TelemetryPublisher(options=options)
     except ZenohConfigError as exc:
         if config_file or connect or listen:
