@@ -70,3 +70,17 @@ def swarm(
     _emit(bench_swarm(seconds=seconds, max_count=max_count, count=count,
                       switch_interval_ms=switch_interval_ms or None, layout=layout,
                       compare=compare, repeats=repeats), as_json)
+
+
+@app.command("fly")
+def fly(
+    mission: str = typer.Option("thesis-no-wind", "--mission"),
+    repeats: int = typer.Option(5, "--repeats", min=1),
+    as_json: bool = typer.Option(False, "--json"),
+) -> None:
+    """``gcs fly MISSION --lockstep`` as a process, zenoh on and off: realtime factor and a
+    stopwatch; ``gcs --help``'s start-up time."""
+    from gcs.bench.fly import bench_fly
+
+    _emit(bench_fly(mission, repeats), as_json)
+

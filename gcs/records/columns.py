@@ -7,8 +7,8 @@ per-value formatting.  The files are the run directory's ``timeseries.csv`` and
 ``timeseries.parquet`` (same columns and readers as :class:`gcs.records.rundir.RecordWriter`'s):
 
 * ``flush_period_s=None`` (lockstep): nothing is written while flying; ``close`` writes the CSV
-  and the Parquet file once, through Arrow (``pyarrow.csv``: shortest round-trip floats, empty
-  cells for missing values);
+  and (at a clean end) the Parquet file once, through Arrow (``pyarrow.csv``: shortest
+  round-trip floats, empty cells for missing values);
 * ``flush_period_s=0.5`` (real time): the CSV is opened at the start and the rows recorded since
   the last flush are appended (and the file flushed) once that much of the clock has passed, so
   a killed run keeps all but its last half second; the Parquet file is written at a clean end.
@@ -105,6 +105,7 @@ class FlightRecorder:
         if self.out_dir is None or self._flush_period_s is None:
             return
         self._file = self._create_csv()
+        self._file.flush()  # the header is on disk from the start
         self._last_flush_s = self._now()
 
     def new_row(self) -> np.ndarray:
@@ -134,7 +135,9 @@ class FlightRecorder:
             self._write_csv_rows(self._file, self._flushed, self.rows)
             self._flushed = self.rows
         self._file.flush()
-        self._last_flush_s = self._now() if now_s is None else now_s
+        if now_s is None and self._now is not None:
+            now_s = self._now()
+        self._last_flush_s = now_s if now_s is not None else self._last_flush_s
 
     def close(self, clean: bool = True) -> None:
         """Finish the files: the CSV (whole, or its last rows) and, at a clean end, Parquet."""
@@ -143,8 +146,8 @@ class FlightRecorder:
         self.closed = True
         if self.out_dir is None:
             return
-        if self._file is None and clean:
-            self._file = self._create_csv()
+        if self._file is None:  # lockstep: the whole CSV now (also after a failure: the rows
+            self._file = self._create_csv()  # so far, for a look at what went wrong)
         if self._file is not None:
             self.flush()
             self._file.close()

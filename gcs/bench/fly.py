@@ -1,0 +1,65 @@
+"""``gcs bench fly``: how fast ``gcs fly MISSION --lockstep`` runs, as a whole process.
+
+Each repeat starts ``gcs fly MISSION --lockstep --json --quiet --out TMP`` as a child process
+(zenoh on, and again with ``--no-zenoh``) and records two figures: the flight's own
+``realtime_factor`` (simulated time over the loop's wall time) and a stopwatch around the whole
+process (simulated time over the process's wall time: interpreter start, imports, set-up, the
+flight, the records, exit).  Reported: the medians, the ratio of the two configurations, and the
+machine load (``os.getloadavg``) before and after.  ``gcs --help`` is timed the same way.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def _gcs(*args: str) -> list[str]:
+    return [sys.executable, "-c", "import sys; from gcs.cli import main; sys.exit(main())", *args]
+
+
+def time_fly(mission: str, zenoh: bool, out_dir: Path) -> dict:
+    """One ``gcs fly`` child: its realtime factor and the stopwatch factor."""
+    cmd = _gcs("fly", mission, "--lockstep", "--json", "--quiet", "--out", str(out_dir),
+               *(() if zenoh else ("--no-zenoh",)))
+    t0 = time.perf_counter()
+    done = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    wall = time.perf_counter() - t0
+    if done.returncode != 0:
+        raise RuntimeError(f"gcs fly exited {done.returncode}: {done.stderr[-400:]}")
+    m = json.loads(done.stdout.strip().splitlines()[-1])
+    return {"realtime_factor": m["realtime_factor"], "process_s": wall,
+            "stopwatch_factor": m["sim_time_s"] / wall, "sim_time_s": m["sim_time_s"]}
+
+
+def time_help() -> float:
+    t0 = time.perf_counter()
+    subprocess.run(_gcs("--help"), capture_output=True, check=True)
+    return time.perf_counter() - t0
+
+
+def bench_fly(mission: str = "thesis-no-wind", repeats: int = 5) -> dict:
+    """Medians over ``repeats`` alternating runs with and without zenoh (see the docstring)."""
+    load_before = os.getloadavg()
+    runs: dict[str, list[dict]] = {"zenoh": [], "no_zenoh": []}
+    with tempfile.TemporaryDirectory(prefix="bench-fly-") as tmp:
+        for k in range(repeats):
+            for name, zenoh in (("zenoh", True), ("no_zenoh", False)):
+                runs[name].append(time_fly(mission, zenoh, Path(tmp) / f"{name}-{k}"))
+    helps = [time_help() for _ in range(repeats)]
+    out: dict = {"mission": mission, "repeats": repeats}
+    for name, rs in runs.items():
+        out[name] = {key: statistics.median(r[key] for r in rs)
+                     for key in ("realtime_factor", "stopwatch_factor", "process_s")}
+    out["zenoh_over_no_zenoh_realtime_factor"] = (out["zenoh"]["realtime_factor"]
+                                                  / out["no_zenoh"]["realtime_factor"])
+    out["help_s"] = statistics.median(helps)
+    out["load_avg_before"] = load_before
+    out["load_avg_after"] = os.getloadavg()
+    return out
