@@ -70,10 +70,13 @@ def fly_command(
         raise BadInputError(f"--controller-file: no such file {controller_file}")
     from gcs.flight.options import FlyOptions
     from gcs.flight.run import fly
-    from gcs.telemetry.publisher import open_telemetry
 
-    telemetry = open_telemetry(zenoh, zenoh_config, zenoh_connect, zenoh_listen,
-                               lockstep=lockstep and connect is None)
+    telemetry = None
+    if zenoh:  # zenoh itself is imported only when it is asked for
+        from gcs.telemetry.publisher import open_telemetry
+
+        telemetry = open_telemetry(True, zenoh_config, zenoh_connect, zenoh_listen,
+                                   lockstep=lockstep and connect is None)
     progress = None
     try:
         on_tick = None

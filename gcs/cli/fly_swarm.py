@@ -52,7 +52,6 @@ def fly_swarm_command(
         swarm_from_mission,
     )
     from gcs.ground.mission import load_mission
-    from gcs.telemetry.publisher import open_telemetry
 
     if spacing_m is None:
         spacing_m = DEFAULT_SPACING_M
@@ -65,8 +64,12 @@ def fly_swarm_command(
                                      spacing_m)
     if fleet_proc and (lockstep or count is None):
         raise BadInputError("--fleet-process: needs --realtime and --count N")
-    telemetry = open_telemetry(zenoh, zenoh_config, zenoh_connect, zenoh_listen,
-                               lockstep=lockstep)
+    telemetry = None
+    if zenoh:  # zenoh itself is imported only when it is asked for
+        from gcs.telemetry.publisher import open_telemetry
+
+        telemetry = open_telemetry(True, zenoh_config, zenoh_connect, zenoh_listen,
+                                   lockstep=lockstep)
     try:
         opts = FlyOptions(mission=mission, controller=controller, mode=mode, plant=plant,
                           link=link, lockstep=lockstep, seed=seed, out_dir=out,

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -40,14 +41,26 @@ class LegProfile:
     leg: Leg
     accel_mps2: float
 
-    @property
+    @cached_property
     def direction(self) -> np.ndarray:
         d = np.asarray(self.leg.end_ned_m, float) - np.asarray(self.leg.start_ned_m, float)
         n = np.linalg.norm(d)
         return d / n if n > 0 else np.zeros(3)
 
+    @cached_property
+    def _start_ned_m(self) -> np.ndarray:
+        return np.asarray(self.leg.start_ned_m, float)
+
+    @cached_property
+    def _length_m(self) -> float:
+        return self.leg.length_m
+
     def _shape(self) -> tuple[float, float, float]:
         """(peak speed, ramp time, cruise time); no cruise if the leg is too short."""
+        return self._shape_values
+
+    @cached_property
+    def _shape_values(self) -> tuple[float, float, float]:
         v, a, length = self.leg.speed_mps, self.accel_mps2, self.leg.length_m
         if v * v / a > length:
             v = math.sqrt(a * length)
@@ -65,7 +78,7 @@ class LegProfile:
         v, t_ramp, t_cruise = self._shape()
         end = 2 * t_ramp + t_cruise
         tau = min(max(tau_s, 0.0), end)
-        length = self.leg.length_m
+        length = self._length_m
         if tau < t_ramp:
             s, sd, sdd = _ramp(tau, t_ramp, v)
         elif tau < t_ramp + t_cruise:
@@ -74,9 +87,8 @@ class LegProfile:
             ds, dv, da = _ramp(end - tau, t_ramp, v)
             s, sd, sdd = length - ds, dv, -da
         s = min(max(s, 0.0), length)
-        start = np.asarray(self.leg.start_ned_m, float)
         d = self.direction
-        return start + d * s, d * sd, d * sdd
+        return self._start_ned_m + d * s, d * sd, d * sdd
 
 
 def vertical_leg(start_ned_m, end_ned_m, speed_mps: float) -> Leg:
