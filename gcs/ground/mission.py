@@ -48,7 +48,7 @@ class MissionError(BadInputError):
         super().__init__(f"{where}: {field}: {why}" if field else f"{where}: {why}")
 
 
-class _FieldError(ValueError):
+class FieldError(ValueError):
     """Raised inside validators to name a field path other than the model's own."""
 
     def __init__(self, field: str, why: str) -> None:
@@ -109,17 +109,17 @@ class Gust(_Strict):
             for name in ("mean_wind_speed_6m_mps", "altitude_m", "airspeed_mps",
                          "length_scale_m", "sample_rate_hz"):
                 if getattr(self, name) is not None:
-                    raise _FieldError(name, "a dryden field in a gaussian gust")
+                    raise FieldError(name, "a dryden field in a gaussian gust")
             if isinstance(self.sigma_mps, tuple):
-                raise _FieldError("sigma_mps", "a gaussian gust has one sigma (along axis_ned)")
+                raise FieldError("sigma_mps", "a gaussian gust has one sigma (along axis_ned)")
             if self.axis_ned is not None and not any(self.axis_ned):
-                raise _FieldError("axis_ned", "must not be the zero vector")
+                raise FieldError("axis_ned", "must not be the zero vector")
         else:
             for name in ("period_s", "clip_sigma"):
                 if getattr(self, name) is not None:
-                    raise _FieldError(name, "a gaussian field in a dryden gust")
+                    raise FieldError(name, "a gaussian field in a dryden gust")
             if self.axis_ned is not None and not math.hypot(*self.axis_ned[:2]) > 0:
-                raise _FieldError("axis_ned", "a dryden axis must have a horizontal part")
+                raise FieldError("axis_ned", "a dryden axis must have a horizontal part")
         return self
 
 
@@ -173,21 +173,21 @@ class Mission(_Strict):
     @model_validator(mode="after")
     def _check_plan(self) -> Mission:
         if self.start_ned_m[2] > self.ground_down_m + 1e-9:
-            raise _FieldError("start_ned_m", "starts below the ground (down > ground_down_m)")
+            raise FieldError("start_ned_m", "starts below the ground (down > ground_down_m)")
         for i, wp in enumerate(self.waypoints):
             if wp.ned_m[2] >= self.ground_down_m:
-                raise _FieldError(f"waypoints[{i}].ned_m",
+                raise FieldError(f"waypoints[{i}].ned_m",
                                   "waypoint at or below the ground (NED down must be < ground)")
             if wp.speed_mps > self.max_speed_mps:
-                raise _FieldError(f"waypoints[{i}].speed_mps",
+                raise FieldError(f"waypoints[{i}].speed_mps",
                                   f"exceeds max_speed_mps ({self.max_speed_mps:g})")
         for i, leg in enumerate(self.legs()):
             if leg.length_m <= self.waypoints[i].tolerance_m:
-                raise _FieldError(f"waypoints[{i}].ned_m",
+                raise FieldError(f"waypoints[{i}].ned_m",
                                   "leg shorter than its tolerance (waypoint repeats its start)")
         nominal = self.nominal_time_s()
         if self.duration_s < nominal:
-            raise _FieldError("duration_s", f"{self.duration_s:g} s is shorter than the "
+            raise FieldError("duration_s", f"{self.duration_s:g} s is shorter than the "
                               f"nominal mission time {nominal:.1f} s")
         return self
 
@@ -228,7 +228,7 @@ class Mission(_Strict):
 
 # ---- YAML with line numbers ------------------------------------------------------------
 
-def _compose_with_lines(text: str, source: str) -> tuple[Any, dict[tuple, int]]:
+def compose_with_lines(text: str, source: str) -> tuple[Any, dict[tuple, int]]:
     """Parse YAML; return (data, {path tuple: 1-based line}) for every key and item."""
     loader = yaml.SafeLoader(text)
     try:
@@ -262,7 +262,7 @@ def _compose_with_lines(text: str, source: str) -> tuple[Any, dict[tuple, int]]:
     return data, lines
 
 
-def _dotted(loc: tuple) -> str:
+def dotted_path(loc: tuple) -> str:
     out = ""
     for part in loc:
         if isinstance(part, int):
@@ -282,7 +282,7 @@ def _parse_dotted(field: str) -> tuple:
     return tuple(loc)
 
 
-def _line_of(loc: tuple, lines: dict[tuple, int]) -> int | None:
+def line_of(loc: tuple, lines: dict[tuple, int]) -> int | None:
     for n in range(len(loc), -1, -1):
         if loc[:n] in lines:
             return lines[loc[:n]]
@@ -300,7 +300,7 @@ def validation_field(exc: ValidationError) -> tuple[tuple, str]:
     error raised by a model validator names its own field); also used for sweep specs."""
     err = exc.errors()[0]
     ctx_err = (err.get("ctx") or {}).get("error")
-    if isinstance(ctx_err, _FieldError):
+    if isinstance(ctx_err, FieldError):
         loc = tuple(_clean_loc(tuple(err["loc"]))) + _parse_dotted(ctx_err.field)
         why = ctx_err.why
     else:
@@ -330,7 +330,7 @@ def mission_from_data(data: Any, source: str = "<dict>",
         mission = Mission.model_validate(data)
     except ValidationError as exc:
         loc, why = validation_field(exc)
-        raise MissionError(source, _dotted(loc), why, _line_of(loc, lines)) from None
+        raise MissionError(source, dotted_path(loc), why, line_of(loc, lines)) from None
     _check_references(mission, source, lines)
     return mission
 
@@ -349,7 +349,7 @@ def _check_references(mission: Mission, source: str, lines: dict[tuple, int]) ->
 
 
 def load_mission_text(text: str, source: str = "<string>") -> Mission:
-    data, lines = _compose_with_lines(text, source)
+    data, lines = compose_with_lines(text, source)
     return mission_from_data(data, source, lines)
 
 

@@ -47,11 +47,11 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from core.modes import ControllerName, ControlMode, PlantModel
 from gcs.errors import BadInputError, GcsError
 from gcs.ground.mission import (
+    FieldError,
     MissionError,
-    _compose_with_lines,
-    _dotted,
-    _FieldError,
-    _line_of,
+    compose_with_lines,
+    dotted_path,
+    line_of,
     resolve_mission_path,
     validation_field,
 )
@@ -86,34 +86,34 @@ def _expand_range(raw: dict, integer: bool) -> list[float]:
     known = {"start", "stop", "num", "step"}
     for key in raw:
         if key not in known:
-            raise _FieldError(str(key), "unknown field (a range has start, stop and num or step)")
+            raise FieldError(str(key), "unknown field (a range has start, stop and num or step)")
     for key in ("start", "stop"):
         if key not in raw:
-            raise _FieldError(key, "required field missing")
+            raise FieldError(key, "required field missing")
         v = raw[key]
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise _FieldError(key, f"expected a finite number, got {v!r}")
+            raise FieldError(key, f"expected a finite number, got {v!r}")
     start, stop = float(raw["start"]), float(raw["stop"])
     if ("num" in raw) == ("step" in raw):
-        raise _FieldError("num", "give exactly one of num or step")
+        raise FieldError("num", "give exactly one of num or step")
     if stop < start:
-        raise _FieldError("stop", f"must be >= start ({start:g})")
+        raise FieldError("stop", f"must be >= start ({start:g})")
     if "num" in raw:
         num = raw["num"]
         if isinstance(num, bool) or not isinstance(num, int) or num < 1:
-            raise _FieldError("num", f"expected an integer >= 1, got {num!r}")
+            raise FieldError("num", f"expected an integer >= 1, got {num!r}")
         if num == 1 and stop != start:
-            raise _FieldError("num", "num 1 needs stop == start")
+            raise FieldError("num", "num 1 needs stop == start")
         values = np.linspace(start, stop, num)
     else:
         step = raw["step"]
         if isinstance(step, bool) or not isinstance(step, int | float) or not step > 0:
-            raise _FieldError("step", f"expected a number > 0, got {step!r}")
+            raise FieldError("step", f"expected a number > 0, got {step!r}")
         values = start + step * np.arange(int(math.floor((stop - start) / step + 1e-9)) + 1)
     out = [round(float(v), 9) for v in values]
     if integer:
         if any(v != int(v) for v in out):
-            raise _FieldError("step" if "step" in raw else "num", "this range must give integers")
+            raise FieldError("step" if "step" in raw else "num", "this range must give integers")
         return [int(v) for v in out]
     return out
 
@@ -132,7 +132,7 @@ def _no_duplicates(values: Sequence) -> None:
     for i, v in enumerate(values):
         key = json.dumps(v, sort_keys=True, default=str)
         if key in seen:
-            raise _FieldError(f"[{i}]", f"duplicate value {v!r}")
+            raise FieldError(f"[{i}]", f"duplicate value {v!r}")
         seen.add(key)
 
 
@@ -283,8 +283,8 @@ def spec_from_data(data: Any, source: str = "<dict>", lines: dict[tuple, int] | 
     except ValidationError as exc:
         loc, why = validation_field(exc)
         loc = tuple(p for p in loc if p != "")
-        raise SweepSpecError(source, _dotted(loc).replace(".[", "["), why,
-                             _line_of(loc, lines)) from None
+        raise SweepSpecError(source, dotted_path(loc).replace(".[", "["), why,
+                             line_of(loc, lines)) from None
     if check_references:
         _check_references(spec, source, lines, base_dir)
     return spec
@@ -325,7 +325,7 @@ def mission_path(ref: str, base_dir: Path | None = None) -> Path:
 def load_spec_text(text: str, source: str = "<string>", base_dir: Path | None = None,
                    check_references: bool = True) -> SweepSpec:
     try:
-        data, lines = _compose_with_lines(text, source)
+        data, lines = compose_with_lines(text, source)
     except SweepSpecError:
         raise
     except MissionError as exc:
