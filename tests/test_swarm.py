@@ -29,13 +29,13 @@ def test_that_each_vehicle_of_a_three_vehicle_swarm_flies_as_it_does_alone():
     for craft, entry in zip(swarm.crafts, entries, strict=True):
         (solo,) = fly_swarm([entry], opts).crafts
         assert without_wall_clock(craft.metrics) == without_wall_clock(solo.metrics)
-        assert craft.rows[-1]["truth_position_ned_m"].tolist() == (
-            solo.rows[-1]["truth_position_ned_m"].tolist())
+        assert craft.recorder.field("truth_position_ned_m")[-1].tolist() == (
+            solo.recorder.field("truth_position_ned_m")[-1].tolist())
     # the vehicles flew: airborne, 3 m apart, and with different noise (own seeds)
-    east = [c.rows[-1]["truth_position_ned_m"][1] for c in swarm.crafts]
+    east = [c.recorder.field("truth_position_ned_m")[-1][1] for c in swarm.crafts]
     assert east == pytest.approx([0.0, 3.0, 6.0], abs=0.3)
-    assert all(c.rows[-1]["truth_position_ned_m"][2] < -0.5 for c in swarm.crafts)
-    est = [c.rows[-1]["estimate_position_ned_m"][0] for c in swarm.crafts]
+    assert all(c.recorder.field("truth_position_ned_m")[-1][2] < -0.5 for c in swarm.crafts)
+    est = [c.recorder.field("estimate_position_ned_m")[-1][0] for c in swarm.crafts]
     assert len(set(est)) == 3
     # vehicle 1 of a swarm is the vehicle ``gcs fly`` flies
     one = fly(FlyOptions(mission=SHORT, write_records=False, seed=5, stop_after_s=5.0))
