@@ -18,7 +18,8 @@ def fly_command(
     mode: ControlMode = typer.Option(ControlMode.OFFBOARD_MOTORS, "--mode",
                                      help="what the ground commands over the link"),
     plant: PlantModel = typer.Option(PlantModel.FULL, "--plant"),
-    link: str | None = typer.Option(None, "--link", help="link profile (default: the mission's)"),
+    link: str | None = typer.Option(None, "--link", help="link profile (default: the mission's; "
+                                    "with --connect: also emulate it on the real link)"),
     lockstep: bool = typer.Option(True, "--lockstep/--realtime",
                                   help="simulated time (default) or the wall clock"),
     seed: int = typer.Option(0, "--seed"),

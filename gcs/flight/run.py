@@ -112,11 +112,16 @@ def fly_embedded(entries: Sequence[tuple[int, Mission]], opts: FlyOptions,
 
 def fly_connected(mission: Mission, opts: FlyOptions) -> FlightResult:
     """One external vehicle at ``opts.connect`` (``gcs fly --connect URL``), in real time; the
-    metrics come from what it reported."""
+    metrics come from what it reported.  The link is the real one, unless ``opts.link``,
+    ``opts.link_profile`` or ``opts.latency_ms`` name a profile: then every frame also crosses
+    a link emulator of it (``--connect URL --link PROFILE``)."""
     opts = validate_options(opts)
     parts = ground_parts([(1, mission)], opts)
     out_dir = run_dir(mission, opts)
-    with SocketSource([opts.connect], [1], opts) as source:
+    emulate = (opts.link is not None or opts.link_profile is not None
+               or opts.latency_ms is not None)
+    profile = link_for(mission, opts) if emulate else None
+    with SocketSource([opts.connect], [1], opts, profile=profile) as source:
         (craft,), _ = fly_crafts(source, parts, opts, [out_dir])
     return FlightResult(metrics=craft.metrics, out_dir=craft.out_dir, station=craft.station)
 

@@ -130,7 +130,8 @@ def plot_flight(log: FlightLog, mission: Mission, out_dir: str | Path,
     for a in (ax, zoom):
         a.grid(True, alpha=0.3)
         a.axvline(0.0, color="k", lw=0.6, alpha=0.5)
-        a.legend(loc="best", fontsize=8)
+        if a.get_legend_handles_labels()[0]:  # no motor speeds (an external vehicle): none
+            a.legend(loc="best", fontsize=8)
     motors = out_dir / MOTORS_PNG
     _save(fig, motors)
     return [flight, motors]
