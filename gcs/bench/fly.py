@@ -1,7 +1,7 @@
 """``gcs bench fly``: how fast ``gcs fly MISSION --lockstep`` runs, as a whole process.
 
 Each repeat starts ``gcs fly MISSION --lockstep --json --quiet --out TMP`` as a child process
-(zenoh on, and again with ``--no-zenoh``) and records two figures: the flight's own
+(zenoh on, listening on a free loopback port, and again with ``--no-zenoh``) and records two figures: the flight's own
 ``realtime_factor`` (simulated time over the loop's wall time) and a stopwatch around the whole
 process (simulated time over the process's wall time: interpreter start, imports, set-up, the
 flight, the records, exit).  Reported: the medians, the ratio of the two configurations, and the
@@ -27,11 +27,11 @@ def _gcs(*args: str) -> list[str]:
 def time_fly(mission: str, zenoh: bool, out_dir: Path) -> dict:
     """One ``gcs fly`` child: its realtime factor and the stopwatch factor."""
     cmd = _gcs("fly", mission, "--lockstep", "--json", "--quiet", "--out", str(out_dir),
-               *(() if zenoh else ("--no-zenoh",)))
+               *(("--zenoh-listen", "tcp/127.0.0.1:0") if zenoh else ("--no-zenoh",)))
     t0 = time.perf_counter()
     done = subprocess.run(cmd, capture_output=True, text=True, check=False)
     wall = time.perf_counter() - t0
-    if done.returncode != 0:
+    if done.returncode != 0 or (zenoh and "telemetry off" in done.stderr):
         raise RuntimeError(f"gcs fly exited {done.returncode}: {done.stderr[-400:]}")
     m = json.loads(done.stdout.strip().splitlines()[-1])
     return {"realtime_factor": m["realtime_factor"], "process_s": wall,
