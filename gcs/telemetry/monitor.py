@@ -1,4 +1,5 @@
-"""``gcs monitor`` (live view of the telemetry on zenoh) and ``gcs zenoh-router``.
+"""The monitor behind ``gcs monitor`` (a live view of the telemetry on zenoh) and the helpers of
+``gcs zenoh-router`` (the commands are in ``gcs.cli.monitor``).
 
 By default the monitor connects to ``tcp/127.0.0.1:7447``, where a ground station listens, and
 subscribes to ``fnn-gcs/**`` and ``mavlink/*/*/*``.  ``--count N --json`` prints N samples as

@@ -1,0 +1,2 @@
+"""Studies over many flights: sweeps and their report, the latency measurement and tables, the
+delay-margin models, the FNN evaluation and the demo."""
