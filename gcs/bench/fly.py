@@ -4,8 +4,9 @@ Each repeat starts ``gcs fly MISSION --lockstep --json --quiet --out TMP`` as a 
 (zenoh on, listening on a free loopback port, and again with ``--no-zenoh``) and records two
 figures: the flight's own ``realtime_factor`` (simulated time over the loop's wall time) and a
 stopwatch around the whole process (simulated time over the process's wall time: interpreter
-start, imports, set-up, the flight, the records, exit).  Reported: the medians, the ratio of the two configurations, and the
-machine load (``os.getloadavg``) before and after.  ``gcs --help`` is timed the same way.
+start, imports, set-up, the flight, the records, exit).  Reported: the medians, the ratio of
+the two configurations, and the machine load (``os.getloadavg``) before and after.
+``gcs --help`` is timed the same way.
 """
 
 from __future__ import annotations
