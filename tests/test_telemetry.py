@@ -355,3 +355,35 @@ def test_that_a_50_hz_stream_and_1_hz_link_reach_a_subscriber(endpoint, monitor_
     assert 2 <= len(link) <= 3
     assert all(0.7 <= d <= 1.3 for d in np.diff(link)), np.diff(link)
     assert tp.stats["dropped"] == 0 and tp.stats["errors"] == 0
+
+
+def test_that_a_sampled_publisher_sends_each_keys_newest_sample_per_window_and_every_event(
+        endpoint, monitor_session):
+    """Lockstep telemetry (``sample_period_s``): against what was handed in, by the clock."""
+    clock = SimClock()
+    tp = publisher(endpoint, clock=clock, start=False, state_inline=False,
+                   sample_period_s=0.02, sample_window_s=0.002)
+    msgs = decoded(vehicle_frames(30, sysid=3))
+    try:
+        for i, m in enumerate(msgs):  # 30 messages 1 ms apart: windows open at 0 and 20 ms
+            clock.sleep_until(0.001 * i)
+            tp.publish_message(m)
+            tp.publish_mission(3, f"P{i}")  # events are never sampled out
+        admitted = [i for i in range(30) if 0.001 * i < 0.002 or 0.020 <= 0.001 * i < 0.022]
+        assert tp.stats["sampled_out"] == 30 - len(admitted)
+        assert tp.stats["enqueued"] == len(admitted) + 30
+
+        def send():
+            assert wait_for_subscriber(tp.session, "mavlink/3/1/ATTITUDE", 10.0)
+            assert wait_for_subscriber(tp.session, "fnn-gcs/3/mission", 10.0)
+            tp.start()
+
+        got = collect(monitor_session, ["mavlink/3/1/ATTITUDE", "fnn-gcs/3/mission"],
+                      count=31, timeout_s=10, on_ready=send)
+    finally:
+        tp.close()
+    att = [r.json()["message"]["time_boot_ms"] for r in got if "ATTITUDE" in r.key]
+    assert att == [1000 + admitted[-1]]  # one batch: the newest admitted sample of the key
+    assert [r.json()["phase"] for r in got if "mission" in r.key] == [f"P{i}" for i in range(30)]
+    assert tp.stats["superseded"] == len(admitted) - 1
+

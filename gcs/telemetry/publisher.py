@@ -224,10 +224,13 @@ class TelemetryPublisher:
     False queues it like everything else.
     ``sample_period_s``: publish in batches at most once per this many seconds of the wall
     clock, each with only the newest sample of every key (the mission events all of them), the
-    older ones counted in ``stats["superseded"]``.  For a lockstep flight, whose simulated
-    50 Hz streams run at many times real time: a monitor still gets every key at up to
-    ``1 / sample_period_s`` Hz, and the encoding no longer competes with the loop for the
-    GIL.  None (default): every sample, as soon as the thread gets to it."""
+    older ones counted in ``stats["superseded"]``.  The loop's side keeps only what it is handed
+    during the first ``sample_window_s`` of ``clock`` of each period (a cheap clock check per
+    call; the rest is counted in ``stats["sampled_out"]``), so it neither queues nor snapshots
+    the rest.  For a lockstep flight, whose simulated 50 Hz streams run at many times real
+    time: a monitor still gets every key at up to ``1 / sample_period_s`` Hz, and the encoding
+    no longer competes with the loop for the GIL.  None (default): every sample, as soon as
+    the thread gets to it."""
 
     def __init__(
         self,
@@ -241,6 +244,7 @@ class TelemetryPublisher:
         coalesce_s: float = 0.002,
         state_inline: bool = True,
         sample_period_s: float | None = None,
+        sample_window_s: float = 0.002,
         start: bool = True,
     ) -> None:
         if queue_size < 1 or not link_period_s > 0 or not coalesce_s >= 0:
@@ -275,7 +279,11 @@ class TelemetryPublisher:
         if sample_period_s is not None and not sample_period_s > 0:
             raise ValueError(f"need sample_period_s > 0 or None, got {sample_period_s}")
         self.sample_period_s = sample_period_s
+        self.sample_window_s = float(sample_window_s)
         self.superseded = 0
+        self.sampled_out = 0
+        self._window_end_s = -math.inf
+        self._next_window_s = -math.inf
         #: puts made on the caller's thread (the inline states) and their errors; kept apart
         #: from the thread's counters (each is written by one thread only)
         self._inline_published = 0
@@ -338,7 +346,7 @@ class TelemetryPublisher:
                 "published": self.published + self._inline_published,
                 "errors": self.errors + self._inline_errors, "queued": len(q),
                 "high_water": q.high_water, "discarded": self.discarded,
-                "superseded": self.superseded}
+                "superseded": self.superseded, "sampled_out": self.sampled_out}
 
     def flush(self, timeout_s: float = 2.0) -> bool:
         """Wait until everything queued so far has been sent (True) or ``timeout_s`` passes."""
@@ -348,13 +356,29 @@ class TelemetryPublisher:
             return self._idle.wait_for(lambda: len(self.queue) == 0 and not self._busy, timeout_s)
 
     # ---- the loop's side: enqueue only ---------------------------------------------------------
+    def _admitted(self) -> bool:
+        """With ``sample_period_s``: whether now (``clock``) is inside a sampling window."""
+        if self.sample_period_s is None:
+            return True
+        now = self.clock.now()
+        if now < self._window_end_s:
+            return True
+        if now >= self._next_window_s:
+            self._window_end_s = now + self.sample_window_s
+            self._next_window_s = now + self.sample_period_s
+            return True
+        self.sampled_out += 1
+        return False
+
     def publish_message(self, msg) -> None:
         """A decoded MAVLink message (pymavlink message or ``message_to_dict`` dict)."""
-        self.queue.put((_MSG, msg))
+        if self._admitted():
+            self.queue.put((_MSG, msg))
 
     def publish_frame(self, frame: bytes) -> None:
         """A raw frame on ``mavlink/out`` (e.g. one that did not decode)."""
-        self.queue.put((_RAW, bytes(frame)))
+        if self._admitted():
+            self.queue.put((_RAW, bytes(frame)))
 
     def publish_state(
         self,
@@ -366,6 +390,8 @@ class TelemetryPublisher:
     ) -> None:
         """The estimate (anything with ``t_s``, ``position_ned_m``, ``velocity_ned_mps``,
         ``euler_rad``, ``rates_frd_rad_s``).  Vectors are snapshotted here, converted later."""
+        if not self._admitted():
+            return
         e = estimate
         self._state((
             _STATE, int(sysid), float(e.t_s), _snap(e.position_ned_m), _snap(e.velocity_ned_mps),
@@ -385,6 +411,8 @@ class TelemetryPublisher:
         phase: str | None = None,
     ) -> None:
         """``publish_state`` from loose values."""
+        if not self._admitted():
+            return
         self._state((
             _STATE, int(sysid), float(t_s), _snap(position_ned_m), _snap(velocity_ned_mps),
             _snap(euler_rad), _snap(rates_frd_rad_s), _snap(wind_ned_mps), phase,
