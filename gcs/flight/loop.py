@@ -298,7 +298,7 @@ def draw_plots(c: Craft, mode: PlotMode) -> None:
         # the child reads the records back; the mission goes on its stdin (a swarm's
         # vehicles fly shifted copies that exist in no file)
         proc = subprocess.Popen(
-            [sys.executable, "-m", "gcs.records.plots", str(Path(c.out_dir).resolve())],
+            [sys.executable, "-m", "gcs.records.plot_run", str(Path(c.out_dir).resolve())],
             stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
             start_new_session=True)
         try:

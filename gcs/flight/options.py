@@ -27,7 +27,7 @@ class PlotMode(StrEnum):
 
     #: before ``fly`` returns (the library default: the PNGs are there when it returns)
     INLINE = "inline"
-    #: by a detached ``python -m gcs.records.plots RUN_DIR`` child started as the flight ends,
+    #: by a detached ``python -m gcs.records.plot_run RUN_DIR`` child started as the flight ends,
     #: reading the records back (``gcs fly``'s default: off the command's critical path)
     BACKGROUND = "background"
     #: not at all (``gcs report`` draws missing plots)

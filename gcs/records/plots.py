@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 from pathlib import Path
 
 import matplotlib
@@ -146,24 +145,3 @@ def _save(fig, path: Path) -> None:
     finally:
         plt.close(fig)
         tmp.unlink(missing_ok=True)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m gcs.records.plots RUN_DIR`` with the mission (its JSON) on stdin: the run's
-    plots from its records.  ``gcs fly`` starts it as a detached child when a flight ends
-    (``--plots background``), so the plots cost the command nothing."""
-    from gcs.records.rundir import read_timeseries
-
-    args = sys.argv[1:] if argv is None else argv
-    if len(args) != 1:
-        print("usage: python -m gcs.records.plots RUN_DIR  (mission JSON on stdin)",
-              file=sys.stderr)
-        return 2
-    run_dir = Path(args[0])
-    mission = Mission.model_validate_json(sys.stdin.buffer.read())
-    plot_flight(read_timeseries(run_dir, mission.ground_down_m), mission, run_dir)
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
