@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as ref
 
+from core.setpoints import MotorTarget, PositionTarget
+from core.vehicle import load_vehicle
 from links import mavlink as mv
-from sitl_plant.control_types import MotorTarget, PositionTarget
 from sitl_plant.firmware.commander import Commander, FlightMode
 from sitl_plant.firmware.commands import ACCEPTED, CommandResult, CommandServer
 from sitl_plant.firmware.geo import Home
@@ -26,7 +27,6 @@ from sitl_plant.firmware.sensing import SensorSuite
 from sitl_plant.firmware.telemetry import TelemetryServer
 from sitl_plant.firmware_params import ParamTable, build_specs
 from sitl_plant.model import Truth
-from sitl_plant.params import load_vehicle
 from sitl_plant.sensors import BatteryConfig, ImuConfig, MocapConfig, MotorSpeedConfig
 from sitl_plant.vehicle import VEHICLE_COUNTERS
 

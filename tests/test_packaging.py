@@ -150,7 +150,7 @@ def test_that_a_non_editable_pip_install_finds_the_shipped_missions(tmp_path):
     assert known.group(1).split(", ") == sorted(p.stem for p in
                                                 (REPO / "configs" / "missions").glob("*.yaml"))
     # a mission by name, its vehicle (``configs/vehicles/...`` in the file) and its link profile
-    probe = ("import json\nfrom gcs.mission import load_mission\n"
+    probe = ("import json\nfrom gcs.ground.mission import load_mission\n"
              "from links.profiles import load_profile\nfrom sitl_plant.params import load_vehicle\n"
              "m = load_mission('thesis-no-wind')\n"
              "print(json.dumps([str(m.vehicle_path()), load_vehicle(m.vehicle_path()).mass_kg, "
