@@ -24,20 +24,6 @@ from __future__ import annotations
 
 import numpy as np
 
-# Re-exported for the callers that still import rotations from here (until the issue-10
-# merge switches them to ``core.rotations``).
-from core.rotations import (  # noqa: F401
-    euler_rates_to_body_rates,
-    euler_to_quat,
-    quat_angle_between,
-    quat_conjugate,
-    quat_multiply,
-    quat_to_euler,
-    wrap_pi,
-)
-from core.rotations import euler_to_matrix as euler_to_dcm  # noqa: F401
-from core.rotations import quat_to_matrix as quat_to_dcm  # noqa: F401
-
 _FLIP = np.array([1.0, -1.0, -1.0])
 
 

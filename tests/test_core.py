@@ -210,7 +210,7 @@ def test_that_every_domains_bad_input_error_is_bad_input():
     from fnn.rules import RuleTableError
     from gcs.errors import BAD_INPUT_ERRORS as GCS_BAD_INPUT
     from gcs.errors import BadInputError
-    from gcs.mission import MissionError
+    from gcs.ground.mission import MissionError
     from links.errors import LinkConfigError, LinkProfileError, TlogFormatError
     from links.zenoh_session import ZenohConfigError
     from sitl_plant.errors import PlantConfigError

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from gcs.fly import FlyOptions, fly
+from gcs.flight import FlyOptions, fly
 
 REPO = Path(__file__).resolve().parent.parent
 SHORT = str(Path(__file__).parent / "data" / "short-hop.yaml")

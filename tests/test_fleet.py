@@ -76,7 +76,7 @@ def test_that_a_fleet_refuses_vehicles_it_cannot_batch(kw, field):
 # ---- the per-vehicle hot path in scalar code, against the vectorised helpers it replaced ------
 def _noisy_attitude_reference(q, e):
     """The former ``Mocap.update`` attitude: links.frames helpers on numpy arrays."""
-    from links.frames import quat_multiply, quat_to_euler
+    from core.rotations import quat_multiply, quat_to_euler
 
     angle = float(np.linalg.norm(e))
     if angle > 0:
@@ -103,7 +103,7 @@ def test_that_the_scalar_mocap_attitude_matches_the_frames_helpers():
 
 
 def test_that_the_scalar_battery_current_matches_motor_currents_a():
-    from sitl_plant.params import load_vehicle
+    from core.vehicle import load_vehicle
     from sitl_plant.sensors import Battery, BatteryConfig, motor_currents_a
 
     params = load_vehicle(None)

@@ -10,7 +10,7 @@ import pytest
 from pymavlink.dialects.v20 import common as ref
 from vehicle_client import LockstepGcs, make_vehicle, px4_mode
 
-from links.frames import quat_to_euler
+from core.rotations import quat_to_euler
 
 KEY = bytes.fromhex("a1" * 32)
 TAKEOFF = ref.MAV_CMD_NAV_TAKEOFF

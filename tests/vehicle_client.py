@@ -8,7 +8,7 @@ import math
 import numpy as np
 from pymavlink.dialects.v20 import common as ref
 
-from sitl_plant.params import load_vehicle
+from core.vehicle import load_vehicle
 from sitl_plant.plant import make_model
 from sitl_plant.vehicle import Vehicle, VehicleConfig
 
