@@ -13,4 +13,8 @@ class BadInputError(GcsError, BadInput):
     """A CLI argument, mission or spec is invalid: exit status 2."""
 
 
-__all__ = ["BAD_INPUT_ERRORS", "BadInputError", "GcsError"]
+class VehicleControlledError(GcsError, BadInput):
+    """The vehicle is controlled by another ground station: exit status 2."""
+
+
+__all__ = ["BAD_INPUT_ERRORS", "BadInputError", "GcsError", "VehicleControlledError"]

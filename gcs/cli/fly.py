@@ -47,6 +47,8 @@ def fly_command(
     count: int | None = typer.Option(None, "--count", min=1,
                                      help="fly N vehicles at once (sysids 1..N, see fly-swarm)"),
     spacing_m: float = typer.Option(2.0, "--spacing-m", help="east offset between vehicles"),
+    signing_key: str | None = typer.Option(None, "--signing-key",
+                                           help="the vehicle's MAVLink 2 key, 64 hex digits"),
     plots: PlotMode = typer.Option(PlotMode.BACKGROUND, "--plots",
                                    help="draw the run's plots: in a detached child after the "
                                    "flight (background), before returning (inline), or not"),
@@ -67,6 +69,9 @@ def fly_command(
                           zenoh_config=zenoh_config, zenoh_connect=zenoh_connect,
                           zenoh_listen=zenoh_listen, fleet_proc=False)
         return
+    from gcs.flight.sitl import parse_signing_key
+
+    key = parse_signing_key(signing_key)
     if controller_file is not None and not controller_file.is_file():
         raise BadInputError(f"--controller-file: no such file {controller_file}")
     from gcs.flight.options import FlyOptions
@@ -100,7 +105,7 @@ def fly_command(
             predict=predict, latency_ms=latency_ms, sensor_noise=sensor_noise,
             compensated=compensated, onboard=onboard,
             controller_file=controller_file, save_adapted=save_adapted, telemetry=telemetry,
-            on_tick=on_tick, plots=plots,
+            on_tick=on_tick, plots=plots, signing_key=key,
         )
         result = fly(opts)
     finally:

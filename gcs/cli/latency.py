@@ -14,6 +14,7 @@ import json
 import typer
 
 from gcs.cli.link import DEFAULT_PROFILE
+from gcs.errors import BadInputError
 
 
 def _row(label: str, s: dict | None) -> list[str]:
@@ -76,6 +77,9 @@ def latency(
                                        help="skip the command-to-effect test (no arming)"),
     setup_timeout_s: float = typer.Option(10.0, "--setup-timeout-s",
                                           help="wait for the vehicle / arming this long"),
+    signing_key: str = typer.Option(None, "--signing-key",
+                                    help="with --connect: the vehicle's MAVLink 2 key, 64 hex "
+                                         "digits"),
 ) -> None:
     """Measure the TIMESYNC round trip and the setpoint-to-telemetry loop through the link."""
     from gcs.studies.latency import LatencyConfig, run_connect, run_embedded, with_fixed_latency
@@ -88,8 +92,13 @@ def latency(
     link_profile = load_profile(profile)
     if latency_ms is not None:
         link_profile = with_fixed_latency(link_profile, latency_ms)
+    from gcs.flight.sitl import parse_signing_key
+
+    key = parse_signing_key(signing_key)
+    if key is not None and connect is None:
+        raise BadInputError("--signing-key: only with --connect")
     if connect is not None:
-        result = run_connect(connect, config, link_profile)
+        result = run_connect(connect, config, link_profile, signing_key=key)
     else:
         clock = RealTimeClock() if realtime else SimClock()
         result = run_embedded(link_profile, config, clock)

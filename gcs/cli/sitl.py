@@ -20,6 +20,9 @@ def sitl(
     sysid: int = typer.Option(1, "--sysid", help="MAVLink system id (1..255)"),
     compid: int = typer.Option(1, "--compid", help="MAVLink component id (1..255)"),
     signing_key: str = typer.Option(None, "--signing-key", help="MAVLink 2 key, 64 hex digits"),
+    signing_state: Path = typer.Option(
+        None, "--signing-state", help="with --signing-key: file keeping the signing timestamps "
+        "across restarts (default $XDG_STATE_HOME/fnn-gcs/signing-sysid<N>.json)"),
     realtime: bool = typer.Option(True, "--realtime/--no-realtime",
                                   help="pace on the wall clock (default) or run flat out"),
     duration: float = typer.Option(None, "--duration", help="stop after S seconds"),
@@ -53,6 +56,7 @@ def sitl(
         DEFAULT_URLS,
         MAX_COUNT,
         build_vehicle,
+        default_signing_state,
         load_wind_file,
         offset_port,
         parse_home,
@@ -62,7 +66,7 @@ def sitl(
     from links.clock import RealTimeClock, SimClock
     from links.transport import open_transport
     from sitl_plant.fleet import Fleet
-    from sitl_plant.vehicle_runner import run_fleet, run_vehicle
+    from sitl_plant.vehicle_runner import run_fleet, run_vehicle, vehicle_peer_filter
 
     if duration is not None and not duration > 0:
         raise BadInputError(f"--duration: must be > 0, got {duration}")
@@ -78,11 +82,25 @@ def sitl(
     if controller_file is not None and onboard != OnboardName.FNN:
         raise BadInputError("--controller-file: only with --onboard fnn")
     key = parse_signing_key(signing_key)
+    if signing_state is not None and key is None:
+        raise BadInputError("--signing-state: only with --signing-key")
+    states = [None] * count
+    if key is not None:
+        states = [(signing_state.with_name(f"{signing_state.stem}-sysid{sysid + k}"
+                                           f"{signing_state.suffix}")
+                   if signing_state is not None and count > 1 else signing_state)
+                  or default_signing_state(sysid + k) for k in range(count)]
+        for s in states:
+            try:
+                s.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise BadInputError(f"--signing-state: cannot create {s.parent}: "
+                                    f"{exc.strerror or exc}") from None
     wind_cfg = load_wind_file(wind) if wind is not None else None
     fleet = [build_vehicle(model.value, vehicle, sysid + k, compid, key, parse_home(home), seed,
                            offboard_on_setpoint=offboard_on_setpoint, sensor_noise=sensor_noise,
                            wind=wind_cfg, start_east_m=k * spacing_m, onboard=onboard,
-                           controller_file=controller_file)
+                           controller_file=controller_file, signing_state=states[k])
              for k in range(count)]
     base_urls = list(mavlink) if mavlink else list(
         DEFAULT_URLS if count == 1 else DEFAULT_FLEET_URLS)
@@ -95,7 +113,9 @@ def sitl(
 
     previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     with contextlib.ExitStack() as stack:
-        transports = [[stack.enter_context(open_transport(u)) for u in us] for us in url_sets]
+        # signed: a udpin reply address moves only on an authenticated frame
+        transports = [[stack.enter_context(open_transport(
+            u, peer_filter=vehicle_peer_filter(key))) for u in us] for us in url_sets]
         for s in previous:
             signal.signal(s, _on_signal)
         lags: list[tuple[float, float]] = []

@@ -13,17 +13,34 @@ params_app = typer.Typer(rich_markup_mode=None, help="Read and set a running veh
                          no_args_is_help=True)
 
 CONNECT_HELP = "the vehicle's MAVLink URL, e.g. udpin:127.0.0.1:14550"
+KEY_HELP = "the vehicle's MAVLink 2 signing key, 64 hex digits"
+#: the longest --timeout-s
+MAX_TIMEOUT_S = 3600.0
+
+
+def _key(text: str | None) -> bytes | None:
+    from gcs.flight.sitl import parse_signing_key
+
+    return parse_signing_key(text)
+
+
+def _timeout(timeout_s: float) -> float:
+    if not (math.isfinite(timeout_s) and 0 < timeout_s <= MAX_TIMEOUT_S):
+        raise BadInputError(f"--timeout-s: must be in (0, {MAX_TIMEOUT_S:g}], got {timeout_s}")
+    return timeout_s
 
 
 def status(
     connect: str = typer.Option(..., "--connect", help=CONNECT_HELP),
     timeout_s: float = typer.Option(5.0, "--timeout-s"),
+    signing_key: str = typer.Option(None, "--signing-key", help=KEY_HELP),
     as_json: bool = typer.Option(False, "--json"),
 ) -> None:
     """Heartbeat, arming, mode and message rates of a running vehicle."""
     from gcs.ground.client import VehicleClient
 
-    with VehicleClient(connect, timeout_s=timeout_s) as c:
+    with VehicleClient(connect, timeout_s=_timeout(timeout_s),
+                       signing_key=_key(signing_key)) as c:
         s = c.status()
     d = {"system_id": s.system_id, "component_id": s.component_id, "armed": s.armed,
          "custom_mode": s.custom_mode, "px4_main_mode": (s.custom_mode >> 16) & 0xFF,
@@ -42,12 +59,14 @@ def status(
 def params_list(
     connect: str = typer.Option(..., "--connect", help=CONNECT_HELP),
     timeout_s: float = typer.Option(5.0, "--timeout-s"),
+    signing_key: str = typer.Option(None, "--signing-key", help=KEY_HELP),
     as_json: bool = typer.Option(False, "--json"),
 ) -> None:
     """Every parameter of the vehicle."""
     from gcs.ground.client import VehicleClient
 
-    with VehicleClient(connect, timeout_s=timeout_s) as c:
+    with VehicleClient(connect, timeout_s=_timeout(timeout_s),
+                       signing_key=_key(signing_key)) as c:
         values = c.params()
     if as_json:
         print(json.dumps(values))
@@ -61,12 +80,14 @@ def params_get(
     name: str = typer.Argument(...),
     connect: str = typer.Option(..., "--connect", help=CONNECT_HELP),
     timeout_s: float = typer.Option(5.0, "--timeout-s"),
+    signing_key: str = typer.Option(None, "--signing-key", help=KEY_HELP),
 ) -> None:
     """One parameter's value."""
     _check_name(name)
     from gcs.ground.client import VehicleClient
 
-    with VehicleClient(connect, timeout_s=timeout_s) as c:
+    with VehicleClient(connect, timeout_s=_timeout(timeout_s),
+                       signing_key=_key(signing_key)) as c:
         print(f"{name} {c.get(name):g}")
 
 
@@ -76,6 +97,7 @@ def params_set(
     value: float = typer.Argument(...),
     connect: str = typer.Option(..., "--connect", help=CONNECT_HELP),
     timeout_s: float = typer.Option(5.0, "--timeout-s"),
+    signing_key: str = typer.Option(None, "--signing-key", help=KEY_HELP),
 ) -> None:
     """Set a parameter; prints the value the vehicle confirms."""
     _check_name(name)
@@ -83,7 +105,8 @@ def params_set(
         raise BadInputError(f"value: must be a finite number, got {value}")
     from gcs.ground.client import VehicleClient
 
-    with VehicleClient(connect, timeout_s=timeout_s) as c:
+    with VehicleClient(connect, timeout_s=_timeout(timeout_s),
+                       signing_key=_key(signing_key)) as c:
         print(f"{name} {c.set(name, value):g}")
 
 

@@ -33,6 +33,7 @@ import numpy as np
 from core.modes import ControlMode, Phase
 from core.protocols import Controller
 from core.vehicle import VehicleParams
+from gcs.errors import VehicleControlledError
 from gcs.flight.options import WALL_CLOCK_FIELDS, FlyOptions, PlotMode
 from gcs.flight.sources import ConnectError, FrameSource, TruthSample
 from gcs.ground.estimator import EstimatorConfig, StateEstimator
@@ -41,6 +42,8 @@ from gcs.ground.station import GroundStation, StationConfig
 from gcs.records.columns import FlightRecorder, RecordLayout
 from gcs.records.metrics import compute_metrics
 from gcs.records.rundir import TLOG_NAME, RunInfo, write_metrics_json
+from links import mavlink as mv
+from links.clock import RealTimeClock
 from links.tlog import TlogWriter
 
 log = logging.getLogger(__name__)
@@ -120,8 +123,14 @@ def make_craft(index: int, sysid: int, mission: Mission, params: VehicleParams, 
         if telemetry is not None:
             telemetry.publish_mission(sysid, phase.name, leg_index=station.leg_index, t_s=t)
 
+    codec = None
+    if opts.signing_key is not None:  # MAVLink 2 signing with the vehicle's key
+        from gcs.ground.station import GCS_COMPONENT_ID, GCS_SYSTEM_ID
+
+        codec = mv.MavlinkCodec(GCS_SYSTEM_ID, GCS_COMPONENT_ID, opts.signing_key,
+                                signing_time_s=RealTimeClock().wall_time_s)
     station = GroundStation(mission, controller, params,
-                            StationConfig(mode=opts.mode, target_system=sysid),
+                            StationConfig(mode=opts.mode, target_system=sysid), codec=codec,
                             estimator=estimator, on_frame_in=on_frame, on_frame_out=on_frame,
                             on_message=on_message, on_phase=on_phase)
     realtime = source.clock.is_realtime
@@ -157,6 +166,8 @@ def run_loop(source: FrameSource, crafts: Sequence[Craft], opts: FlyOptions) -> 
                 frames = inbound[c.index]
                 if frames:
                     c.station.on_frames(frames, t)
+                if c.station.control_denied is not None:
+                    raise VehicleControlledError(c.station.control_denied)
             if t >= next_tick - 1e-12:
                 for c in flying:
                     source.send(c.index, c.station.tick(t), t)

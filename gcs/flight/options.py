@@ -63,6 +63,8 @@ class FlyOptions:
     #: attitude loop when the ground flies fnn / fnn-static, else the cascaded PID
     onboard: OnboardName = OnboardName.AUTO
     plots: PlotMode = PlotMode.INLINE
+    #: MAVLink 2 signing key (32 bytes) of the vehicle, or None (unsigned)
+    signing_key: bytes | None = None
 
 
 def _member(enum: type[StrEnum], value: object, option: str, what: str) -> StrEnum:

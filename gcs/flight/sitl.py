@@ -108,6 +108,16 @@ def parse_signing_key(text: str | None) -> bytes | None:
     return key
 
 
+def default_signing_state(sysid: int) -> Path:
+    """Where ``gcs sitl`` keeps a signed vehicle's signing timestamps across restarts:
+    ``$XDG_STATE_HOME/fnn-gcs/signing-sysid<N>.json`` (default ``~/.local/state``)."""
+    import os
+
+    base = os.environ.get("XDG_STATE_HOME") or os.path.join(os.path.expanduser("~"),
+                                                            ".local", "state")
+    return Path(base) / "fnn-gcs" / f"signing-sysid{sysid}.json"
+
+
 def parse_home(text: str | None) -> tuple[float, float, float] | None:
     if text is None:
         return None
@@ -136,7 +146,8 @@ def build_vehicle(model: str = "full", vehicle_file: Path | None = None, sysid: 
                   realtime_signing: bool = True, offboard_on_setpoint: bool = False,
                   sensor_noise: bool = True, wind: dict | None = None,
                   start_east_m: float = 0.0, onboard: OnboardName | str = "pid",
-                  controller_file: Path | None = None) -> Vehicle:
+                  controller_file: Path | None = None,
+                  signing_state: Path | None = None) -> Vehicle:
     """The vehicle ``gcs sitl`` runs (also used by tests and other commands)."""
     if not 1 <= sysid <= 255:
         raise BadInputError(f"--sysid: must be 1..255, got {sysid}")
@@ -148,7 +159,9 @@ def build_vehicle(model: str = "full", vehicle_file: Path | None = None, sysid: 
         kw = dict(home_lat_deg=home[0], home_lon_deg=home[1], home_alt_m=home[2])
     config = VehicleConfig(model=model, system_id=sysid, component_id=compid,
                            signing_key=signing_key, offboard_on_setpoint=offboard_on_setpoint,
-                           sensor_noise=sensor_noise, start_east_m=start_east_m, **kw)
+                           sensor_noise=sensor_noise, start_east_m=start_east_m,
+                           signing_state_path=None if signing_state is None else str(
+                               signing_state), **kw)
     clock_for_signing = RealTimeClock().wall_time_s if realtime_signing else None
     # a vehicle's streams depend on the seed and its sysid only (not on how many run)
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(sysid,)))

@@ -6,9 +6,11 @@ learn where to answer), and waits for answers against deadlines on an injected c
 
 from __future__ import annotations
 
+import math
 import select
 from dataclasses import dataclass
 
+from core.errors import BadInput
 from gcs.errors import GcsError
 from gcs.ground.station import GCS_COMPONENT_ID, GCS_SYSTEM_ID
 from links import mavlink as mv
@@ -18,6 +20,10 @@ from links.transport import open_transport
 
 class VehicleTimeoutError(GcsError):
     """The vehicle did not answer in time."""
+
+
+class ParamRefusedError(GcsError, BadInput):
+    """The vehicle refused a parameter value (out of its range): exit status 2."""
 
 
 @dataclass
@@ -36,15 +42,18 @@ class VehicleClient:
     """``with VehicleClient("udpout:127.0.0.1:14550") as c: c.params()``"""
 
     def __init__(self, url: str, clock: Clock | None = None, target_system: int | None = None,
-                 timeout_s: float = 5.0) -> None:
+                 timeout_s: float = 5.0, signing_key: bytes | None = None) -> None:
         self.url = url
         self.clock = clock or RealTimeClock()
         self.timeout_s = timeout_s
-        self.codec = mv.MavlinkCodec(GCS_SYSTEM_ID, GCS_COMPONENT_ID)
+        self.codec = mv.MavlinkCodec(
+            GCS_SYSTEM_ID, GCS_COMPONENT_ID, signing_key,
+            signing_time_s=RealTimeClock().wall_time_s if signing_key is not None else None)
         self.transport = open_transport(url)
         self.target_system = target_system
         self.target_component = 1
         self.last: dict[str, object] = {}
+        self.statustexts: list[str] = []
 
     def __enter__(self) -> VehicleClient:
         return self
@@ -84,6 +93,8 @@ class VehicleClient:
                         self.target_component = msg.get_srcComponent()
                     if msg.get_srcSystem() == self.target_system:
                         self.last[msg.get_type()] = msg
+                        if msg.get_type() == "STATUSTEXT":
+                            self.statustexts.append(_text(msg))
                         yield msg
 
     def wait_for(self, kind: str, predicate=None, timeout_s: float | None = None):
@@ -135,8 +146,26 @@ class VehicleClient:
             "PARAM_SET", target_system=self.target_system,
             target_component=self.target_component, param_id=name.encode()[:16],
             param_value=float(value), param_type=mv.MAV_PARAM_TYPE_REAL32))
+        mark = len(self.statustexts)
         msg = self.wait_for("PARAM_VALUE", lambda m: _name(m.param_id) == name)
-        return float(msg.param_value)
+        confirmed = float(msg.param_value)
+        if not math.isclose(confirmed, float(value), rel_tol=1e-6, abs_tol=1e-30):
+            why = next((t for t in self.statustexts[mark:] if t.startswith(name)), None)
+            if why is None:  # the STATUSTEXT may follow the PARAM_VALUE
+                try:
+                    why = _text(self.wait_for("STATUSTEXT", lambda m: _text(m).startswith(name),
+                                              timeout_s=0.5))
+                except VehicleTimeoutError:
+                    why = f"{name}: kept {confirmed:g}"
+            raise ParamRefusedError(f"the vehicle refused {name}={value:g}: {why}")
+        return confirmed
+
+
+def _text(msg) -> str:
+    raw = msg.text
+    if isinstance(raw, bytes | bytearray):
+        raw = bytes(raw).decode("utf-8", "replace")
+    return str(raw).rstrip("\x00")
 
 
 def _name(raw) -> str:

@@ -93,6 +93,8 @@ class GroundStation:
         self.offboard = False
         self.failsafe_events = 0
         self.statustexts: list[str] = []
+        #: why this station may not fly the vehicle (another ground station controls it)
+        self.control_denied: str | None = None
         self.acks: dict[int, int] = {}
         self.messages_received = 0
         self.ticks = 0
@@ -148,6 +150,8 @@ class GroundStation:
                 "utf-8", "replace")
             text = text.rstrip("\x00")
             self.statustexts.append(text)
+            if "is controlled by system" in text and self.control_denied is None:
+                self.control_denied = text
             if "failsafe" in text.lower() and "recover" not in text.lower():
                 self.failsafe_events += 1
         else:
@@ -203,6 +207,9 @@ class GroundStation:
         self.last_estimate = est
         pos = est.position_ned_m
         if self.phase == Phase.ARM:
+            if self.armed and not self._arm_requested and self.control_denied is None:
+                self.control_denied = (f"vehicle {self.config.target_system} is controlled by "
+                                       "another ground station (armed before we connected)")
             self._hold(np.asarray(m.start_ned_m, float))
             if now_s >= self._next_command_s:
                 self._next_command_s = now_s + COMMAND_RETRY_S

@@ -158,10 +158,13 @@ class LatencyProbe:
     asked for has come.
     """
 
-    def __init__(self, config: LatencyConfig, rng: np.random.Generator | None = None) -> None:
+    def __init__(self, config: LatencyConfig, rng: np.random.Generator | None = None,
+                 signing_key: bytes | None = None) -> None:
         self.config = config
         self.rng = rng if rng is not None else np.random.default_rng(config.seed)
-        self.codec = mv.MavlinkCodec(GCS_SYSTEM_ID, GCS_COMPONENT_ID)
+        self.codec = mv.MavlinkCodec(
+            GCS_SYSTEM_ID, GCS_COMPONENT_ID, signing_key,
+            signing_time_s=RealTimeClock().wall_time_s if signing_key is not None else None)
         self.now_s = 0.0
         self.done = False
         self.target: tuple[int, int] | None = None
@@ -537,12 +540,12 @@ def run_embedded(profile: LinkProfile, config: LatencyConfig, clock: Clock | Non
 
 
 def run_connect(url: str, config: LatencyConfig, profile: LinkProfile | None = None,
-                clock: Clock | None = None) -> LatencyResult:
+                clock: Clock | None = None, signing_key: bytes | None = None) -> LatencyResult:
     """Measure a vehicle reached through a transport URL, in real time.  ``profile`` (the
-    relay's, if known) only gives the expected round trip."""
+    relay's, if known) only gives the expected round trip; ``signing_key``: the vehicle's."""
     clock = clock if clock is not None else RealTimeClock()
     probe = LatencyProbe(config, np.random.default_rng(np.random.SeedSequence(config.seed)
-                                                       .spawn(3)[2]))
+                                                       .spawn(3)[2]), signing_key=signing_key)
     start_s = clock.now()
     with open_transport(url) as transport:
         fd = transport.fileno()
