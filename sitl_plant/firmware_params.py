@@ -117,6 +117,18 @@ def build_specs(params: VehicleParams) -> tuple[ParamSpec, ...]:
     return tuple(specs)
 
 
+#: PARAM_SET carries a float32: a value this close (relative) to a range end is that end
+FLOAT32_TOLERANCE = 1e-6
+
+
+def _at_end(v: float, s: ParamSpec) -> float:
+    """``v``, or the range end it equals within float32 rounding."""
+    for end in (s.min_value, s.max_value):
+        if abs(v - end) <= FLOAT32_TOLERANCE * abs(end):
+            return end
+    return v
+
+
 class ParamTable:
     """Ordered float parameters with ranges.  ``set`` returns the stored value, or None
     when the name is unknown, the value not finite or outside the range (``problem``)."""
@@ -161,7 +173,7 @@ class ParamTable:
         if not math.isfinite(v):
             return f"{name}: {v} is not finite"
         s = self.specs[i]
-        if not s.min_value <= v <= s.max_value:
+        if not s.min_value <= _at_end(v, s) <= s.max_value:
             return f"{name}={v:g} outside {s.min_value:g}..{s.max_value:g}"
         return None
 
@@ -169,8 +181,9 @@ class ParamTable:
         """Store ``value``; None (nothing changed) when ``problem`` finds one."""
         if self.problem(name, value) is not None:
             return None
-        v = float(value)
-        self._values[self._index[name]] = v
+        i = self._index[name]
+        v = _at_end(float(value), self.specs[i])
+        self._values[i] = v
         return v
 
     def as_dict(self) -> dict[str, float]:

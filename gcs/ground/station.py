@@ -105,6 +105,7 @@ class GroundStation:
         self._timesync_sent: dict[int, float] = {}
         self._touchdown_since: float | None = None
         self._arm_requested = False
+        self._armed_on_connect = False
         self.setpoint_position_ned_m = np.asarray(mission.start_ned_m, float)
         self.setpoint_velocity_ned_mps = np.zeros(3)
         self.setpoint_acceleration_ned_mps2 = np.zeros(3)
@@ -136,6 +137,10 @@ class GroundStation:
                 self.offboard = ((msg.custom_mode >> 16) & 0xFF) == PX4_OFFBOARD_MAIN
         elif kind == "COMMAND_ACK":
             self.acks[int(msg.command)] = int(msg.result)
+            if (msg.command == mv.MAV_CMD_COMPONENT_ARM_DISARM and self._armed_on_connect
+                    and self.control_denied is None):
+                self.control_denied = (f"vehicle {self.config.target_system} is controlled by "
+                                       "another ground station (armed before we connected)")
             if msg.result == mv.MAV_RESULT_ACCEPTED:
                 if msg.command == mv.MAV_CMD_COMPONENT_ARM_DISARM:
                     self.armed = self._arm_requested
@@ -207,9 +212,10 @@ class GroundStation:
         self.last_estimate = est
         pos = est.position_ned_m
         if self.phase == Phase.ARM:
-            if self.armed and not self._arm_requested and self.control_denied is None:
-                self.control_denied = (f"vehicle {self.config.target_system} is controlled by "
-                                       "another ground station (armed before we connected)")
+            if self.armed and not self._arm_requested and not self._armed_on_connect:
+                # armed by someone else: ask anyway, so that the vehicle names its controller
+                self._armed_on_connect = True
+                self._command_long(out, now_s, mv.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
             self._hold(np.asarray(m.start_ned_m, float))
             if now_s >= self._next_command_s:
                 self._next_command_s = now_s + COMMAND_RETRY_S
