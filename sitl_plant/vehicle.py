@@ -67,7 +67,7 @@ from sitl_plant.firmware.mission_check import item_problem
 from sitl_plant.firmware.missions import MISSION_MAX_RETRIES, MISSION_RETRY_S, MissionServer
 from sitl_plant.firmware.offboard import Offboard
 from sitl_plant.firmware.params import ParamServer
-from sitl_plant.firmware.ranges import vehicle_problem
+from sitl_plant.firmware.ranges import field_problem, vehicle_problem
 from sitl_plant.firmware.ratelimit import RateLimiter
 from sitl_plant.firmware.sensing import SENSOR_STREAMS, SensorSuite
 from sitl_plant.firmware.telemetry import (
@@ -245,6 +245,9 @@ class Vehicle:
         self._substeps = max(1, int(round(ratio)))
         self.physics_dt_s = 1.0 / c.physics_rate_hz
         self.tick_s = self._substeps * self.physics_dt_s
+        why = field_problem(params) or vehicle_problem(params, self.physics_dt_s, self.tick_s)
+        if why is not None:  # the model would not stay well-defined (sitl_plant.firmware.ranges)
+            raise PlantConfigError(f"vehicle {params.name}: {why}", "vehicle")
         x0 = self.model.initial_state(params, position_ned_m=(
             c.start_north_m, c.start_east_m, params.ground_down_m))
         self.plant = Plant(self.model, params, x0, dt_s=self.physics_dt_s)

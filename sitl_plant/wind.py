@@ -41,6 +41,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from core.config import FieldError, FiniteFloat, NonNegativeFloat, PositiveFloat, validate
+from core.limits import Period, Rate, WindComponent, WindSigma
 from sitl_plant.errors import PlantConfigError
 
 FT_PER_M = 1.0 / 0.3048
@@ -343,6 +344,7 @@ class SumWind:
 # ---- building from a mapping (pydantic, ``core.config``: errors name the field path) --------
 _FORBID = ConfigDict(extra="forbid")
 Vec3 = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+WindVec3 = tuple[WindComponent, WindComponent, WindComponent]
 Seed = Annotated[int, Field(ge=0, strict=True)]
 
 
@@ -350,15 +352,15 @@ class _Event(BaseModel):
     model_config = _FORBID
 
     at_s: FiniteFloat
-    steady_ned_mps: Vec3
+    steady_ned_mps: WindVec3
 
 
 class _GaussianGust(BaseModel):
     model_config = _FORBID
 
     model: Literal["gaussian"] = "gaussian"
-    sigma_mps: NonNegativeFloat = GaussianGustConfig.sigma_mps
-    period_s: PositiveFloat = GaussianGustConfig.period_s
+    sigma_mps: WindSigma = GaussianGustConfig.sigma_mps
+    period_s: Period = GaussianGustConfig.period_s
     axis_ned: Vec3 = GaussianGustConfig.axis_ned
     clip_sigma: PositiveFloat = GaussianGustConfig.clip_sigma
     seed: Seed | None = None
@@ -383,11 +385,10 @@ class _DrydenGust(BaseModel):
     altitude_m: NonNegativeFloat = DrydenConfig.altitude_m
     airspeed_mps: PositiveFloat | None = None
     #: one value for the three axes, or (u, v, w)
-    sigma_mps: NonNegativeFloat | tuple[NonNegativeFloat, NonNegativeFloat,
-                                        NonNegativeFloat] | None = None
+    sigma_mps: WindSigma | tuple[WindSigma, WindSigma, WindSigma] | None = None
     length_scale_m: tuple[PositiveFloat, PositiveFloat, PositiveFloat] | None = None
     axis_ned: Vec3 = DrydenConfig.axis_ned
-    sample_rate_hz: PositiveFloat = DrydenConfig.sample_rate_hz
+    sample_rate_hz: Rate = DrydenConfig.sample_rate_hz
     seed: Seed | None = None
 
     @model_validator(mode="after")
@@ -413,7 +414,7 @@ class _DrydenGust(BaseModel):
 class _Scheduled(BaseModel):
     model_config = _FORBID
 
-    steady_ned_mps: Vec3 = (0.0, 0.0, 0.0)
+    steady_ned_mps: WindVec3 = (0.0, 0.0, 0.0)
     events: list[_Event] = []
     time_origin_s: FiniteFloat = 0.0
 

@@ -115,9 +115,9 @@ def fly_command(
             telemetry.close()
     m = result.metrics
     if as_json:
-        import json
+        from core.outputs import dumps
 
-        print(json.dumps(m, default=_json_default))
+        print(dumps(m, default=_json_default))
         return
     from rich.console import Console
 

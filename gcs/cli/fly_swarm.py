@@ -81,9 +81,9 @@ def fly_swarm_command(
             telemetry.close()
     m = result.metrics
     if as_json:
-        import json
+        from core.outputs import dumps
 
-        print(json.dumps(m, default=float))
+        print(dumps(m, default=float))
         return
     for v in m["vehicles"]:
         typer.echo(f"sysid {v['sysid']}: completed {v['completed']}, crashed {v['crashed']}, "

@@ -30,8 +30,10 @@ DEFAULT_PROFILE = "usb-radio-20ms"
 
 def build_profile(name_or_path: str, outage_at_s: float | None = None):
     """Load a profile (``links.profiles.LinkProfile``) and apply ``--outage-at``."""
+    from core.limits import MAX_DURATION_S, check_number
     from links.profiles import load_profile
 
+    check_number("--outage-at", outage_at_s, 0.0, MAX_DURATION_S)
     profile = load_profile(name_or_path)
     if outage_at_s is not None:
         profile = profile.with_outage_start(outage_at_s)
@@ -109,6 +111,11 @@ def link(
 ) -> None:
     """Relay MAVLink between a vehicle and a GCS through the emulated link until SIGINT/SIGTERM."""
 
+    from core.limits import check_seed
+    from core.outputs import check_output_file
+
+    check_seed("--seed", seed)
+    check_output_file(tlog, "--tlog")
     link_profile = build_profile(profile, outage_at)
     stop = {"flag": False}
 

@@ -8,8 +8,6 @@ from pathlib import Path
 
 import typer
 
-from gcs.errors import BadInputError
-
 
 def _zenoh_options(role, config: Path | None, connect: list[str] | None,
                    listen: list[str] | None, mode: str | None = None):
@@ -39,13 +37,12 @@ def monitor(
     window_s: float = typer.Option(2.0, "--window-s", help="message-rate window, seconds"),
 ) -> None:
     """Live view of the ground station's telemetry on zenoh (or JSON lines with --json)."""
+    from core.limits import check_duration
     from gcs.telemetry.monitor import DEFAULT_KEYS, run_monitor
     from links.zenoh_session import Role
 
-    if window_s <= 0:
-        raise BadInputError(f"--window-s must be > 0, got {window_s}")
-    if timeout_s is not None and timeout_s <= 0:
-        raise BadInputError(f"--timeout-s must be > 0, got {timeout_s}")
+    check_duration("--window-s", window_s)
+    check_duration("--timeout-s", timeout_s)
     options = _zenoh_options(Role.MONITOR, zenoh_config, zenoh_connect, zenoh_listen, zenoh_mode)
     keys = tuple(key) if key else DEFAULT_KEYS
     handled = run_monitor(options, keys, count=count, as_json=as_json, timeout_s=timeout_s,
@@ -68,10 +65,12 @@ def zenoh_router(
         None, "--duration-s", help="exit after this many seconds (default: until Ctrl-C)"),
 ) -> None:
     """A zenoh router (a Python session in router mode) linking ground stations and monitors."""
+    from core.limits import check_duration
     from gcs.telemetry.monitor import stop_on_sigterm
     from links.clock import RealTimeClock
     from links.zenoh_session import Role, open_session
 
+    check_duration("--duration-s", duration_s)
     options = _zenoh_options(Role.ROUTER, zenoh_config, zenoh_connect, zenoh_listen, "router")
     clock = RealTimeClock()
     with stop_on_sigterm() as stop, open_session(options) as session:

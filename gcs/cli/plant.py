@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import typer
@@ -40,15 +39,17 @@ def open_loop(
     """Constant voltages from rest at the origin, motors at their steady speeds."""
     from rich.console import Console
 
+    from core.limits import MAX_DURATION_S, check_number
+    from core.outputs import dumps
     from core.vehicle import load_vehicle
     from sitl_plant.openloop import run_open_loop
 
-    if duration < 0:
-        raise BadInputError(f"--duration: must be >= 0, got {duration}")
+    check_number("--duration", duration, 0.0, MAX_DURATION_S)
+    check_number("--dt", dt, 1e-6, 0.1)
     params = load_vehicle(vehicle)
     res = run_open_loop(model.value, parse_volts(volts), duration, params, dt_s=dt)
     if as_json:
-        print(json.dumps(res.to_dict()))
+        print(dumps(res.to_dict()))
         return
     c = Console()
     c.print(f"[bold]{res.model}[/] model, volts {res.volts}, t = {res.t_s:.3f} s")

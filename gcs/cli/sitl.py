@@ -51,6 +51,8 @@ def sitl(
     import math
     import signal
 
+    from core.limits import check_duration, check_seed
+    from core.outputs import check_output_file
     from gcs.flight.sitl import (
         DEFAULT_FLEET_URLS,
         DEFAULT_URLS,
@@ -68,8 +70,9 @@ def sitl(
     from sitl_plant.fleet import Fleet
     from sitl_plant.vehicle_runner import run_fleet, run_vehicle, vehicle_peer_filter
 
-    if duration is not None and not duration > 0:
-        raise BadInputError(f"--duration: must be > 0, got {duration}")
+    check_duration("--duration", duration)
+    check_seed("--seed", seed)
+    check_output_file(report_json, "--report-json")
     if not realtime and duration is None:
         raise BadInputError("--no-realtime needs --duration")
     if not 1 <= count <= MAX_COUNT or sysid + count - 1 > 255:

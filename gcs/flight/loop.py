@@ -19,7 +19,6 @@ publisher only enqueues (``gcs.telemetry.publisher``).  A run ends with each cra
 
 from __future__ import annotations
 
-import json
 import logging
 import subprocess
 import sys
@@ -31,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from core.modes import ControlMode, Phase
+from core.outputs import dumps as strict_dumps
 from core.protocols import Controller
 from core.vehicle import VehicleParams
 from gcs.errors import VehicleControlledError
@@ -292,7 +292,7 @@ def write_outputs(c: Craft, opts: FlyOptions, source: FrameSource) -> None:
                       seed=opts.seed)
         write_metrics_json(c.out_dir, {k: v for k, v in metrics.items()
                                        if k not in WALL_CLOCK_FIELDS}, run=run)
-        (c.out_dir / "timing.json").write_text(json.dumps(
+        (c.out_dir / "timing.json").write_text(strict_dumps(
             {k: metrics[k] for k in WALL_CLOCK_FIELDS}, indent=2))
         draw_plots(c, opts.plots)
     if opts.save_adapted is not None and hasattr(c.controller, "save_adapted"):

@@ -13,7 +13,9 @@ from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
+from core.limits import check_duration, check_seed
 from core.modes import ControllerName, ControlMode, OnboardName, PlantModel, choices
+from core.outputs import check_output_dir, check_output_file
 from gcs.errors import BadInputError
 
 #: a fixed epoch for lockstep tlog timestamps (2026-01-01T00:00:00Z), so records are reproducible
@@ -92,6 +94,13 @@ def validate_options(opts: FlyOptions) -> FlyOptions:
             "--compensated corrects the full model's thrust curve: use --plant full")
     if opts.latency_ms is not None and not (0 <= opts.latency_ms <= 5000):
         raise BadInputError(f"latency_ms must be within 0..5000, got {opts.latency_ms}")
+    # numbers in their ranges and outputs writable before any work (core.limits, core.outputs)
+    check_seed("--seed", opts.seed)
+    if opts.stop_after_s is not None:
+        check_duration("stop_after_s", opts.stop_after_s)
+    if opts.write_records:
+        check_output_dir(opts.out_dir, "--out")
+    check_output_file(opts.save_adapted, "--save-adapted")
     return opts
 
 

@@ -13,10 +13,13 @@
 
 from __future__ import annotations
 
+import contextlib
+import shutil
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from core.errors import BadInput
 from core.protocols import Controller
 from core.vehicle import VehicleParams
 from gcs.errors import BadInputError
@@ -49,10 +52,25 @@ def fly(opts: FlyOptions) -> FlightResult:
     """Fly ``opts.mission``; returns the metrics (the ``--json`` object) and the run directory."""
     opts = validate_options(opts)
     mission = load_mission(opts.mission)
-    if opts.connect is not None:
-        return fly_connected(mission, opts)
-    (craft,), _ = fly_embedded([(1, mission)], opts, [run_dir(mission, opts)])
-    return FlightResult(metrics=craft.metrics, out_dir=craft.out_dir, station=craft.station)
+    out = run_dir(mission, opts)
+    with _removed_on_bad_input(out):
+        if opts.connect is not None:
+            return fly_connected(mission, opts)
+        (craft,), _ = fly_embedded([(1, mission)], opts, [out])
+        return FlightResult(metrics=craft.metrics, out_dir=craft.out_dir, station=craft.station)
+
+
+@contextlib.contextmanager
+def _removed_on_bad_input(out_dir: Path | None):
+    """A run directory this flight created is removed again when the flight stops on bad input
+    (a transport that cannot open, a vehicle another station controls): no half-written run."""
+    fresh = out_dir is not None and not out_dir.exists()
+    try:
+        yield
+    except BadInput:
+        if fresh and out_dir.exists():
+            shutil.rmtree(out_dir, ignore_errors=True)
+        raise
 
 
 def run_dir(mission: Mission, opts: FlyOptions) -> Path | None:

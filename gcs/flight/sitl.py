@@ -25,7 +25,6 @@ file (a ``wind:`` mapping as in a mission, or a mission file whose ``wind:`` is 
 
 from __future__ import annotations
 
-import json
 import logging
 import re
 from pathlib import Path
@@ -33,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from core.modes import OnboardName
+from core.outputs import dumps as strict_dumps
 from core.vehicle import load_vehicle
 from core.yamlsafe import YamlError, read_yaml
 from gcs.errors import BadInputError
@@ -174,7 +174,7 @@ def write_loop_report(path: Path, count: int, t_end_s: float, loop_s: float,
                       lags_s: list[tuple[float, float]]) -> None:
     """The ``--report-json`` file (see the module docstring)."""
     lag = np.asarray([x for _, x in lags_s] or [0.0])
-    Path(path).write_text(json.dumps({
+    Path(path).write_text(strict_dumps({
         "count": count, "t_end_s": t_end_s, "loop_s": loop_s, "exchanges": len(lags_s),
         "lag_p50_ms": float(np.percentile(lag, 50) * 1e3),
         "lag_p99_ms": float(np.percentile(lag, 99) * 1e3),

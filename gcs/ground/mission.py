@@ -32,6 +32,7 @@ from core.config import (
     validation_field,
 )
 from core.config import compose_with_lines as _compose_strict
+from core.limits import Duration, Period, Rate, WindComponent, WindSigma
 from core.resources import config_path, display, resolve
 from gcs.errors import BadInputError
 
@@ -81,7 +82,7 @@ class WindEvent(_Strict):
     """From ``at_s`` (seconds after the first leg starts) the steady wind becomes this."""
 
     at_s: NonNegative
-    steady_ned_mps: tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+    steady_ned_mps: tuple[WindComponent, WindComponent, WindComponent]
 
 
 class Gust(_Strict):
@@ -97,16 +98,16 @@ class Gust(_Strict):
     model: Literal["gaussian", "dryden"] = "gaussian"
     seed: Annotated[int, Field(ge=0)] | None = None
     axis_ned: tuple[FiniteFloat, FiniteFloat, FiniteFloat] | None = None
-    sigma_mps: NonNegative | tuple[NonNegative, NonNegative, NonNegative] | None = None
+    sigma_mps: WindSigma | tuple[WindSigma, WindSigma, WindSigma] | None = None
     # gaussian only
-    period_s: Positive | None = None
+    period_s: Period | None = None
     clip_sigma: Positive | None = None
     # dryden only
     mean_wind_speed_6m_mps: NonNegative | None = None
     altitude_m: NonNegative | None = None
     airspeed_mps: Positive | None = None
     length_scale_m: tuple[Positive, Positive, Positive] | None = None
-    sample_rate_hz: Positive | None = None
+    sample_rate_hz: Rate | None = None
 
     @model_validator(mode="after")
     def _check(self) -> Gust:
@@ -131,7 +132,7 @@ class Gust(_Strict):
 class Wind(_Strict):
     """Steady wind (air velocity: the direction the air moves), timed changes, and gusts."""
 
-    steady_ned_mps: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = (0.0, 0.0, 0.0)
+    steady_ned_mps: tuple[WindComponent, WindComponent, WindComponent] = (0.0, 0.0, 0.0)
     events: tuple[WindEvent, ...] = ()
     gust: Gust | None = None
 
@@ -161,7 +162,7 @@ class Mission(_Strict):
 
     name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_.\-]+$")]
     description: str = ""
-    duration_s: Positive
+    duration_s: Duration
     start_ned_m: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = (0.0, 0.0, 0.0)
     takeoff_alt_m: Positive
     takeoff_speed_mps: Positive = 0.5

@@ -34,6 +34,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from core.outputs import dumps as strict_dumps
 from gcs.errors import BadInputError, GcsError
 from gcs.records.metrics import (
     FlightLog,
@@ -281,7 +282,7 @@ def write_metrics_json(out_dir: str | Path, metrics: FlightMetrics | Mapping,
     path = Path(out_dir) / METRICS_JSON
     m = metrics.to_dict() if isinstance(metrics, FlightMetrics) else dict(metrics)
     r = run.to_dict() if isinstance(run, RunInfo) else dict(run)
-    path.write_text(json.dumps({"run": r, "metrics": m}, indent=2, default=_json_default) + "\n",
+    path.write_text(strict_dumps({"run": r, "metrics": m}, indent=2, default=_json_default) + "\n",
                     encoding="utf-8")
     return path
 

@@ -45,6 +45,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from core.modes import ControllerName, ControlMode, PlantModel
+from core.outputs import check_output_dir
 from gcs.errors import BadInputError, GcsError
 from gcs.ground.mission import (
     FieldError,
@@ -533,8 +534,35 @@ def read_results(out_dir: str | Path):
 
 # ---- executors -------------------------------------------------------------------------------
 
-def _init_worker() -> None:
-    """A pool worker imports the flight code once (and keeps its maths single-threaded)."""
+#: how often a pool worker checks that the sweep's process is still alive
+PARENT_POLL_S = 0.5
+
+
+def _watch_parent(parent_pid: int, poll_s: float = PARENT_POLL_S) -> None:
+    """End this worker as soon as ``parent_pid`` (the sweep) is gone: a worker's parent is the
+    forkserver, so the kernel's parent-death signal cannot tell it (issue 12, row 17).  The
+    forkserver and the resource tracker end by themselves once their last client is gone."""
+    import threading
+    import time
+
+    def watch() -> None:
+        while True:
+            time.sleep(poll_s)
+            try:
+                os.kill(parent_pid, 0)
+            except ProcessLookupError:
+                os._exit(3)
+            except PermissionError:  # pid reused by another user's process: ours is gone
+                os._exit(3)
+
+    threading.Thread(target=watch, name="sweep-parent-watch", daemon=True).start()
+
+
+def _init_worker(parent_pid: int | None = None) -> None:
+    """A pool worker imports the flight code once (and keeps its maths single-threaded), and
+    watches the sweep's process."""
+    if parent_pid is not None:
+        _watch_parent(parent_pid)
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(var, "1")
     import fnn.pid  # noqa: F401
@@ -563,7 +591,8 @@ def open_executor(spec: str = "local", workers: int | None = None) -> Iterator[c
     if kind == "local":
         ctx = multiprocessing.get_context("forkserver")
         with cf.ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1,
-                                    mp_context=ctx, initializer=_init_worker) as pool:
+                                    mp_context=ctx, initializer=_init_worker,
+                                    initargs=(os.getpid(),)) as pool:
             yield pool
         return
     from distributed import Client
@@ -674,6 +703,10 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, executor: str = "local",
         raise BadInputError(f"--out {out}: already holds sweep results; pass --resume to "
                             "continue it, or choose another directory")
     kind, _ = parse_executor(executor)  # validate before touching the disk
+    if workers is not None and workers < 1:
+        raise BadInputError(f"--workers: must be >= 1, got {workers}")
+    select_runs(spec.runs(), filters or {})
+    check_output_dir(out, "--out")
     out.mkdir(parents=True, exist_ok=True)
     if store.clean_partial():
         log.info("removed partial result files of an interrupted sweep")

@@ -11,7 +11,9 @@ are the constraints that involve several parameters, derived from the model
   axis for ``h |lambda| < 2.785``; the physics step ``h`` must keep ``h |lambda| <= 2``
   (margin 28 %).  The seed's vehicle has ``h |lambda| = 0.0097``.
 * **Thrust authority.**  The largest thrust of the four rotors, ``4 F(V_max)``, at most
-  ``MAX_THRUST_TO_WEIGHT`` (20; the seed's vehicle 7.9) times the weight.
+  ``MAX_THRUST_TO_WEIGHT`` (100; the seed's vehicle 7.4, at a tenth of its mass 74) times the
+  weight: beyond it one rotor's thrust step moves the vehicle by more than the on-board loop
+  can correct in a tick.
 * **Angular acceleration per on-board tick.**  The largest roll / pitch acceleration
   ``l F(V_max) / I`` and yaw acceleration ``4 (D Omega_max^2 + J g V_max) / I_zz`` may change
   the body rate by at most ``MAX_RATE_STEP_RAD_S`` (2 pi rad/s, one turn per second) in one
@@ -29,7 +31,7 @@ from core.vehicle import VehicleParams
 
 #: RK4's real-axis stability bound is 2.785; keep a margin
 MAX_MOTOR_STIFFNESS = 2.0
-MAX_THRUST_TO_WEIGHT = 20.0
+MAX_THRUST_TO_WEIGHT = 100.0
 MAX_RATE_STEP_RAD_S = 2.0 * math.pi
 
 
@@ -46,6 +48,18 @@ def motor_stiffness(p: VehicleParams, physics_dt_s: float) -> float:
     lam = p.motor_gain * (p.motor_speed_constant_v_s_per_rad
                           + 2.0 * p.motor_quad_v_s2 * p.max_motor_speed_rad_s)
     return physics_dt_s * lam
+
+
+def field_problem(p: VehicleParams) -> str | None:
+    """The first ``VehicleParams`` field outside its parameter's range
+    (``VEHICLE_PARAM_FIELDS``), or None."""
+    from sitl_plant.firmware_params import VEHICLE_PARAM_FIELDS
+
+    for name, (fld, lo, hi) in VEHICLE_PARAM_FIELDS.items():
+        v = getattr(p, fld)
+        if not (math.isfinite(v) and lo * (1 - 1e-9) <= v <= hi * (1 + 1e-9)):
+            return f"{fld} = {v:g} outside {lo:g}..{hi:g} ({name})"
+    return None
 
 
 def vehicle_problem(p: VehicleParams, physics_dt_s: float, tick_s: float) -> str | None:
