@@ -1,5 +1,5 @@
 """The documented ranges every number from a config file or the command line must lie in
-(docs/CONFIG.md "Limits").  Finite always; beyond these the models stop meaning anything (a
+(docs/MISSIONS.md "Limits").  Finite always; beyond these the models stop meaning anything (a
 1e308 m/s wind) or the run cannot end (a 1e308 s mission, a gust redrawn every 1e-12 s).
 
 * ``MAX_DURATION_S`` (one day): mission ``duration_s``, ``--duration``, ``--timeout-s``,
