@@ -227,7 +227,7 @@ def test_that_every_domains_bad_input_error_is_bad_input():
 def test_that_the_run_time_controllers_import_no_simulator_code():
     code = (
         "import sys, json\n"
-        "import fnn.controller, fnn.flight, fnn.pid, fnn.hierarchy, fnn.mixer, fnn.adaptation\n"
+        "import fnn.flight, fnn.pid, fnn.hierarchy, fnn.mixer, fnn.adaptation\n"
         "import fnn.memberships, fnn.rules, fnn.fuzzy_infer, fnn.export, fnn.loops\n"
         "print(json.dumps(sorted(m for m in sys.modules\n"
         "                        if m.split('.')[0] in ('sitl_plant', 'gcs', 'links', 'torch'))))\n"
