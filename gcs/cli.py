@@ -29,6 +29,7 @@ from gcs import (
     fly_swarm,
 )
 from gcs import errors as gcs_errors
+from gcs.viz import cli as viz_cli
 
 gcs_errors.register_bad_input(PidConfigError)
 
@@ -54,6 +55,7 @@ app.command("zenoh-router")(cmd_monitor.zenoh_router)
 app.command("train")(cmd_train.train)
 app.command("eval")(eval_fnn.eval_command)
 app.command("sweep")(cmd_sweep.sweep_command)
+app.command("replay")(viz_cli.replay_command)  # gcs.viz
 
 
 @app.command("demo")

@@ -66,6 +66,13 @@ def fly_command(
     count: int | None = typer.Option(None, "--count", min=1,
                                      help="fly N vehicles at once (sysids 1..N, see fly-swarm)"),
     spacing_m: float = typer.Option(2.0, "--spacing-m", help="east offset between vehicles"),
+    # gcs.viz (docs/VIEW.md): the replay and Rerun
+    replay: bool = typer.Option(True, "--replay/--no-replay",
+                                help="write DIR/replay.gif (+ .mp4 with ffmpeg) in a child process"),
+    replay_wait: bool = typer.Option(False, "--replay-wait",
+                                     help="wait until the replay is written"),
+    rerun: str | None = typer.Option(None, "--rerun",
+                                     help="log to Rerun: save:FILE.rrd, spawn or serve"),
 ) -> None:
     """Fly MISSION and print its metrics (with --json, one JSON object on the last line).
 
@@ -76,6 +83,8 @@ def fly_command(
     if (count is not None and count > 1) or is_swarm_file(mission):
         if connect is not None:
             raise BadInputError("--count: many vehicles fly on the embedded SITL, not --connect")
+        if rerun is not None:  # gcs.viz
+            raise BadInputError("--rerun: for a swarm use gcs monitor --rerun on its telemetry")
         fly_swarm_command(mission=mission, count=count, spacing_m=spacing_m,
                           controller=controller, mode=mode, plant=plant, link=link,
                           lockstep=lockstep, seed=seed, out=out, records=True,
@@ -87,6 +96,9 @@ def fly_command(
         raise BadInputError(f"--controller-file: no such file {controller_file}")
     if connect is not None and not lockstep:
         pass  # --connect is always real time
+    from gcs.viz.cli import FlyViz, after_fly  # gcs.viz: Rerun sink (no-op without --rerun)
+
+    viz = FlyViz(rerun, mission)
     telemetry = _telemetry(zenoh, not lockstep or connect is not None, zenoh_config,
                            zenoh_connect, zenoh_listen)
     progress = None
@@ -110,8 +122,9 @@ def fly_command(
             lockstep=lockstep and connect is None, seed=seed, connect=connect, out_dir=out,
             predict=predict, latency_ms=latency_ms, sensor_noise=sensor_noise,
             compensated=compensated, onboard=onboard,
-            controller_file=controller_file, save_adapted=save_adapted, telemetry=telemetry,
-            on_tick=on_tick,
+            controller_file=controller_file, save_adapted=save_adapted,
+            telemetry=viz.telemetry(telemetry),  # gcs.viz: tee to Rerun with --rerun
+            on_tick=viz.on_tick(on_tick),         # gcs.viz: + the set-point with --rerun
         )
         result = fly(opts)
     finally:
@@ -119,6 +132,8 @@ def fly_command(
             progress.stop()
         if telemetry is not None:
             telemetry.close()
+        viz.close()  # gcs.viz
+    after_fly(result.out_dir, mission, replay, replay_wait)  # gcs.viz: replay.gif in a child
     m = result.metrics
     if as_json:
         print(json.dumps(m, default=_json_default))

@@ -140,6 +140,9 @@ def render_report(runs: Sequence[RunSummary], report_path: str | Path,
             lines += ["(no plots)", ""]
         for p in plots:
             lines += [f"![{r.name} {p.stem}]({rel(p)})", ""]
+        from gcs.viz.cli import report_lines  # gcs.viz: the 3-D replay
+
+        lines += report_lines(r.path, rel, draw_missing_plots)
     return "\n".join(lines)
 
 
