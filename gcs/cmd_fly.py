@@ -68,7 +68,7 @@ def fly_command(
     spacing_m: float = typer.Option(2.0, "--spacing-m", help="east offset between vehicles"),
     # gcs.viz (docs/VIEW.md): the replay and Rerun
     replay: bool = typer.Option(True, "--replay/--no-replay",
-                                help="write DIR/replay.gif (+ .mp4 with ffmpeg) in a child process"),
+                                help="write DIR/replay.gif (+ .mp4) in a child process"),
     replay_wait: bool = typer.Option(False, "--replay-wait",
                                      help="wait until the replay is written"),
     rerun: str | None = typer.Option(None, "--rerun",

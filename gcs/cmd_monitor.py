@@ -281,6 +281,8 @@ def monitor(
     timeout_s: float | None = typer.Option(
         None, "--timeout-s", help="give up after this many seconds (exit 1 if --count unmet)"),
     window_s: float = typer.Option(2.0, "--window-s", help="message-rate window, seconds"),
+    rerun: str | None = typer.Option(None, "--rerun", help="bridge every vehicle's state, link "
+                                     "and mission to Rerun: spawn, serve or save:FILE.rrd"),
 ) -> None:
     """Live view of the ground station's telemetry on zenoh (or JSON lines with --json)."""
     if window_s <= 0:
@@ -288,6 +290,10 @@ def monitor(
     if timeout_s is not None and timeout_s <= 0:
         raise BadInputError(f"--timeout-s must be > 0, got {timeout_s}")
     options = _zenoh_options(Role.MONITOR, zenoh_config, zenoh_connect, zenoh_listen, zenoh_mode)
+    if rerun is not None:  # gcs.viz: zenoh -> Rerun (docs/VIEW.md)
+        from gcs.viz.monitor_bridge import monitor_rerun
+
+        return monitor_rerun(options, rerun, count=count, timeout_s=timeout_s)
     keys = tuple(key) if key else DEFAULT_KEYS
     handled = run_monitor(options, keys, count=count, as_json=as_json, timeout_s=timeout_s,
                           window_s=window_s)

@@ -334,8 +334,9 @@ class _Renderer:
             for w in scene.waypoints:
                 c = ned_to_plot(np.array(w.ned_m))
                 r = w.tolerance_m
-                ax.plot_wireframe(c[0] + r * np.cos(u) * np.sin(v), c[1] + r * np.sin(u) * np.sin(v),
-                                  c[2] + r * np.cos(v), color="tab:purple", lw=0.4, alpha=0.6)
+                ax.plot_wireframe(c[0] + r * np.cos(u) * np.sin(v),
+                                  c[1] + r * np.sin(u) * np.sin(v), c[2] + r * np.cos(v),
+                                  color="tab:purple", lw=0.4, alpha=0.6)
         self._enlarge = BODY_FRACTION * box.span.max() / max(scene.arm_length_m, 1e-3)
         # moving artists (animated: left out of the static draw)
         kw = {"animated": True}

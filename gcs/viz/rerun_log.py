@@ -188,7 +188,7 @@ class RerunLogger:
         self.rec.log("world/mission/tolerance",
                      rr.Ellipsoids3D(centers=wps, half_sizes=[[x, x, x] for x in r],
                                      colors=[[148, 103, 189, 60]],
-                                     fill_mode=rr.components.FillMode.Transparent), static=True)
+                                     fill_mode=rr.components.FillMode.MajorWireframe), static=True)
 
     def _vehicle(self, sysid: int) -> None:
         """The body at true size under the vehicle's transform (static, once per vehicle)."""
