@@ -109,13 +109,17 @@ class FlyViz:
     def close(self) -> None:
         if self.rerun is None:
             return
-        self.rerun.close()
-        if self.rerun.spec.kind == "serve":
-            from gcs.viz.rerun_log import web_viewer_url
+        try:
+            self.rerun.finish()
+            if self.rerun.spec.kind == "serve":
+                from gcs.viz.rerun_log import web_viewer_url
 
-            print(f"rerun: the flight is over; still serving {web_viewer_url(self.rerun.spec)} "
-                  "(Ctrl-C to stop)", file=sys.stderr, flush=True)
-            wait_for_interrupt()
+                print(f"rerun: the flight is over; still serving "
+                      f"{web_viewer_url(self.rerun.spec)} (Ctrl-C to stop)", file=sys.stderr,
+                      flush=True)
+                wait_for_interrupt()
+        finally:
+            self.rerun.close()
 
 
 def wait_for_interrupt() -> None:

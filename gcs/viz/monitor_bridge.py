@@ -81,7 +81,7 @@ def run_bridge(options: ZenohOptions, spec: RerunSpec, *, count: int | None = No
 
     clock = RealTimeClock()
     queue = DropOldestQueue(queue_size)
-    logger = RerunLogger(open_recording(spec), clock.wall_time_s)
+    logger = RerunLogger(open_recording(spec, mission=mission), clock.wall_time_s)
     if mission is not None:
         logger.log_mission(mission)
     model = BridgeModel(logger)
@@ -111,9 +111,7 @@ def run_bridge(options: ZenohOptions, spec: RerunSpec, *, count: int | None = No
         finally:
             for s in subs:
                 s.undeclare()
-            logger.finish()
-    if spec.kind == "save":
-        logger.rec.disconnect()  # the file's footer
+            logger.close()
     if queue.dropped:
         print(f"gcs monitor: {queue.dropped} samples dropped (Rerun too slow)", file=sys.stderr)
     return model

@@ -2,29 +2,31 @@
 
 :class:`RerunLogger` writes one vehicle's (or a swarm's) flight into a Rerun recording, under
 
-=====================================  ==========================================================
-entity                                 what
-=====================================  ==========================================================
-``world``                              static view coordinates: NED, right-handed, z down
-``world/mission/{plan,waypoints,       static: the legs, the waypoints, the tolerance spheres
-tolerance}``
-``world/vehicle/{sysid}``              the pose: ``Transform3D`` (translation NED, rotation body
-                                       FRD → NED as a quaternion), one per state (ground tick)
-``world/vehicle/{sysid}/{body,         static: the arms as boxes, the rotor discs as cylinders
-rotors}``                              (motor 1, front, in red), at the vehicle's true size
-``world/path/{sysid}``                 the path so far (a line strip, every ``path_period_s``)
-``world/setpoint/{sysid}``             the commanded position (``gcs fly`` only)
-``world/wind/{sysid}``                 the wind at the vehicle (an arrow, m/s as m)
-``plots/{sysid}/attitude/{roll,        Euler angles, degrees
-pitch,yaw}_deg``
-``plots/{sysid}/speed_mps``            ground speed
-``plots/{sysid}/position_error_m/…``   commanded − estimated position, NED and norm (``gcs fly``)
-``plots/{sysid}/motor_voltage_v/{1-4}``  from ACTUATOR_OUTPUT_STATUS (the vehicle's report)
-``plots/{sysid}/motor_speed_rad_s/…``  idem
-``plots/{sysid}/link/latency_ms/…``    the link's p50 latency per direction
-``plots/{sysid}/link/loss/…``          lost fraction per direction (``sum(dropped_*)/sent``)
-``events/{sysid}``                     mission phases (a text log)
-=====================================  ==========================================================
+==========================================  =====================================================
+entity                                      what
+==========================================  =====================================================
+``world``                                   static view coordinates: NED, right-handed, z down
+``world/mission/{plan,waypoints,tolerance}``  static: the legs, the waypoints, tolerance spheres
+``world/vehicle/{sysid}``                   the pose: ``Transform3D`` (translation NED, rotation
+                                            body FRD → NED as a quaternion), one per state
+``world/vehicle/{sysid}/{body,rotors}``     static: arms as boxes, rotor discs as cylinders
+                                            (motor 1, front, red), at the vehicle's true size
+``world/path/{sysid}``                      the path so far (a line strip, each
+                                            ``path_period_s``)
+``world/setpoint/{sysid}``                  the commanded position (``gcs fly`` only)
+``world/wind/{sysid}``                      the wind at the vehicle (an arrow, m/s drawn as m)
+``plots/attitude_deg/{sysid}/{roll,pitch,yaw}``  Euler angles
+``plots/speed_mps/{sysid}``                 ground speed
+``plots/position_error_m/{sysid}/{north,east,down,norm}``  commanded − estimated (``gcs fly``)
+``plots/motor_voltage_v/{sysid}/{1..4}``    from ACTUATOR_OUTPUT_STATUS (the vehicle's report)
+``plots/motor_speed_rad_s/{sysid}/{1..4}``  idem
+``plots/link_latency_ms/{sysid}/{uplink,downlink}``  the link's p50 latency
+``plots/link_loss/{sysid}/{uplink,downlink}``  lost fraction (``sum(dropped_*)/sent``)
+``events/{sysid}``                          mission phases (a text log)
+==========================================  =====================================================
+
+A default blueprint lays it out: the 3-D scene beside tabs of time series (one per quantity,
+every vehicle in each), on the ``sim_time`` timeline.
 
 Two timelines: ``sim_time`` (the flight's own clock, seconds: simulated under lockstep) and
 ``wall_time`` (the wall clock when the logger saw it, from an injected clock).
@@ -42,6 +44,7 @@ from __future__ import annotations
 
 import logging
 import math
+import subprocess
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -98,24 +101,143 @@ class RerunSpec:
             return cls("save", path)
         if text in ("spawn", "serve"):
             return cls(text, None, web_port, grpc_port)
-        raise RerunSpecError(f"--rerun {text!r}: expected save:FILE.rrd, spawn or serve")
+        if text.startswith("serve:"):  # serve:WEB_PORT:GRPC_PORT
+            ports = text.split(":")[1:]
+            if len(ports) == 2 and all(p.isdigit() and 0 < int(p) < 65536 for p in ports):
+                return cls("serve", None, int(ports[0]), int(ports[1]))
+        raise RerunSpecError(f"--rerun {text!r}: expected save:FILE.rrd, spawn, serve or "
+                             "serve:WEB_PORT:GRPC_PORT")
 
 
-def open_recording(spec: RerunSpec, recording_id: str | None = None):
-    """A ``rerun.RecordingStream`` sending to ``spec``; for ``serve`` also Rerun's web viewer
-    on 127.0.0.1 (``spec.web_port``), whose page connects to the gRPC server
-    (``spec.grpc_port``)."""
+class RerunOutput:
+    """A recording and where it goes; ``close()`` ends it (the file's footer for ``save``,
+    the web viewer's process for ``serve``)."""
+
+    def __init__(self, rec, spec: RerunSpec, server: subprocess.Popen | None = None) -> None:
+        self.rec, self.spec, self.server = rec, spec, server
+
+    def close(self) -> None:
+        try:
+            self.rec.flush()
+            self.rec.disconnect()
+        finally:
+            if self.server is not None and self.server.poll() is None:
+                self.server.terminate()
+                try:
+                    self.server.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    self.server.kill()
+                    self.server.wait()
+            self.server = None
+
+
+def start_web_viewer(spec: RerunSpec, timeout_s: float = 30.0) -> subprocess.Popen:
+    """Rerun's own viewer server (``rerun --serve-web``) bound to 127.0.0.1: the web viewer
+    on ``spec.web_port`` and the gRPC proxy the recording connects to on ``spec.grpc_port``.
+    (The SDK's ``serve_grpc``/``serve_web_viewer`` bind every interface.)"""
+    import socket
+
+    import rerun_cli
+
+    from links.clock import RealTimeClock
+
+    for port in (spec.grpc_port, spec.web_port):
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                raise RerunSpecError(f"--rerun serve: port {port} on 127.0.0.1 is in use; "
+                                     "choose others with serve:WEB_PORT:GRPC_PORT")
+    exe = str(Path(rerun_cli.__file__).with_name("rerun"))  # the binary, not its wrapper
+    cmd = [exe, "--serve-web", "--bind", "127.0.0.1",
+           "--port", str(spec.grpc_port), "--web-viewer-port", str(spec.web_port),
+           "--server-memory-limit", "1GiB"]
+    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
+    clock = RealTimeClock()
+    end = clock.now() + timeout_s
+    ready = set()
+    while clock.now() < end and proc.poll() is None:
+        for port in (spec.grpc_port, spec.web_port):
+            with socket.socket() as s:
+                s.settimeout(0.2)
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    ready.add(port)
+        if len(ready) == 2:
+            return proc
+        clock.sleep_until(clock.now() + 0.1)
+    err = b""
+    if proc.poll() is None:
+        proc.kill()
+    else:
+        err = proc.stderr.read() if proc.stderr else b""
+    proc.wait()
+    last = err.decode(errors="replace").strip().splitlines()[-1:] or ["not listening"]
+    raise RerunSpecError(f"--rerun serve: the Rerun web viewer did not start on 127.0.0.1:"
+                         f"{spec.web_port}/{spec.grpc_port}: {last[0]}")
+
+
+PLOTS = (("attitude_deg", "attitude, deg"), ("position_error_m", "position error, m"),
+         ("speed_mps", "speed, m/s"), ("motor_voltage_v", "motor voltages, V"),
+         ("motor_speed_rad_s", "motor speeds, rad/s"), ("link_latency_ms", "link latency, ms"),
+         ("link_loss", "link loss"))
+
+
+def _eye(mission):
+    """A camera behind and to the right of the mission's main direction, above it, up = −z."""
+    import rerun.blueprint as rrb
+
+    if mission is None:
+        return None
+    a = np.asarray(mission.takeoff_ned_m, float)
+    b = np.asarray(mission.waypoints[-1].ned_m, float)
+    d = b - a
+    length = max(float(np.linalg.norm(d)), 4.0)
+    fwd = d / np.linalg.norm(d) if np.linalg.norm(d) > 1e-6 else np.array([1.0, 0.0, 0.0])
+    right = np.cross([0.0, 0.0, -1.0], fwd)  # NED: up × forward points right of the travel
+    right = right / np.linalg.norm(right) if np.linalg.norm(right) > 1e-6 else np.array(
+        [0.0, 1.0, 0.0])
+    c = 0.5 * (a + b)
+    eye = c - 0.55 * length * fwd + 0.45 * length * right + np.array([0, 0, -0.35 * length])
+    return rrb.EyeControls3D(position=eye.tolist(), look_target=c.tolist(),
+                             eye_up=[0.0, 0.0, -1.0])
+
+
+def blueprint(mission=None):
+    """The default layout: the 3-D scene beside tabs of time series, on ``sim_time``."""
+    import rerun.blueprint as rrb
+
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(origin="world", name="3-D (NED, z down)",
+                              eye_controls=_eye(mission)),
+            rrb.Vertical(
+                rrb.Tabs(*[rrb.TimeSeriesView(origin=f"plots/{k}", name=n)
+                           for k, n in PLOTS[:3]]),
+                rrb.Tabs(*[rrb.TimeSeriesView(origin=f"plots/{k}", name=n)
+                           for k, n in PLOTS[3:]]),
+                rrb.TextLogView(origin="events", name="phases"),
+                row_shares=[3, 3, 1]),
+            column_shares=[3, 2]),
+        rrb.TimePanel(timeline=SIM_TIME),
+        collapse_panels=True)
+
+
+def open_recording(spec: RerunSpec, recording_id: str | None = None,
+                   mission=None) -> RerunOutput:
+    """A recording sending to ``spec``; for ``serve`` Rerun's web viewer on 127.0.0.1
+    (``spec.web_port``), whose page shows what the recording sends to ``spec.grpc_port``."""
     rr = import_rerun()
     rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
+    server = None
     if spec.kind == "save":
-        rec.save(spec.path)
+        rec.save(spec.path, default_blueprint=blueprint(mission))
     elif spec.kind == "spawn":
-        rec.spawn(port=spec.grpc_port)
+        rec.spawn(port=spec.grpc_port, default_blueprint=blueprint(mission))
     else:
-        url = rec.serve_grpc(grpc_port=spec.grpc_port)
-        rr.serve_web_viewer(web_port=spec.web_port, open_browser=False, connect_to=url)
-        log.warning("rerun: web viewer at http://127.0.0.1:%d (data %s)", spec.web_port, url)
-    return rec
+        server = start_web_viewer(spec)
+        rec.connect_grpc(f"rerun+http://127.0.0.1:{spec.grpc_port}/proxy",
+                         default_blueprint=blueprint(mission))
+        log.info("rerun: web viewer at %s", web_viewer_url(spec))
+    return RerunOutput(rec, spec, server)
 
 
 def web_viewer_url(spec: RerunSpec) -> str:
@@ -151,10 +273,12 @@ class RerunLogger:
     ``wall_time_s`` is the injected wall clock (``links.clock.RealTimeClock().wall_time_s``).
     """
 
-    def __init__(self, rec, wall_time_s: Callable[[], float], path_period_s: float = 0.5,
-                 arm_length_m: float = 0.19, rotor_radius_m: float = 0.16) -> None:
+    def __init__(self, output: RerunOutput, wall_time_s: Callable[[], float],
+                 path_period_s: float = 0.5, arm_length_m: float = 0.19,
+                 rotor_radius_m: float = 0.16) -> None:
         self.rr = import_rerun()
-        self.rec = rec
+        self.output = output
+        self.rec = rec = output.rec
         self._wall = wall_time_s
         self.path_period_s = float(path_period_s)
         self.arm_length_m, self.rotor_radius_m = float(arm_length_m), float(rotor_radius_m)
@@ -179,10 +303,10 @@ class RerunLogger:
         rr = self.rr
         wps = [list(map(float, w.ned_m)) for w in mission.waypoints]
         plan = [list(map(float, mission.takeoff_ned_m))] + wps
-        self.rec.log("world/mission/plan", rr.LineStrips3D([plan], colors=[[140, 140, 140]],
-                                                           radii=[0.02]), static=True)
+        self.rec.log("world/mission/plan", rr.LineStrips3D(
+            [plan], colors=[[140, 140, 140]], radii=[rr.Radius.ui_points(1.0)]), static=True)
         self.rec.log("world/mission/waypoints",
-                     rr.Points3D(wps, colors=[[148, 103, 189]], radii=[0.06],
+                     rr.Points3D(wps, colors=[[148, 103, 189]], radii=[rr.Radius.ui_points(4.0)],
                                  labels=[f"wp{i}" for i in range(len(wps))]), static=True)
         r = [float(w.tolerance_m) for w in mission.waypoints]
         self.rec.log("world/mission/tolerance",
@@ -200,6 +324,9 @@ class RerunLogger:
         self.rec.log(f"{base}/body", rr.Boxes3D(
             centers=[[0, 0, 0], [0, 0, 0]], half_sizes=[[arm, 0.012, 0.008], [0.012, arm, 0.008]],
             colors=[[40, 40, 40], [40, 40, 40]], fill_mode="solid"), static=True)
+        self.rec.log(f"{base}/marker", rr.Points3D(
+            [[0, 0, 0]], radii=[rr.Radius.ui_points(5.0)], colors=[[31, 119, 180]],
+            labels=[f"sysid {sysid}"]), static=True)  # visible at any zoom
         tips = [[arm * a for a in d] for d in ARMS_FRD]
         self.rec.log(f"{base}/rotors", rr.Cylinders3D(
             centers=[[x, y, -0.02] for x, y, _ in tips], lengths=[0.005] * 4,
@@ -221,11 +348,11 @@ class RerunLogger:
             translation=pos, quaternion=rr.Quaternion(xyzw=quaternion_xyzw(euler))))
         self.poses += 1
         deg = [math.degrees(a) for a in euler]
-        for name, v in zip(("roll_deg", "pitch_deg", "yaw_deg"), deg, strict=True):
-            self.rec.log(f"plots/{sysid}/attitude/{name}", rr.Scalars(v))
+        for name, v in zip(("roll", "pitch", "yaw"), deg, strict=True):
+            self.rec.log(f"plots/attitude_deg/{sysid}/{name}", rr.Scalars(v))
         vel = _finite3(velocity_ned_mps)
         if vel is not None:
-            self.rec.log(f"plots/{sysid}/speed_mps", rr.Scalars(math.sqrt(sum(x * x
+            self.rec.log(f"plots/speed_mps/{sysid}", rr.Scalars(math.sqrt(sum(x * x
                                                                              for x in vel))))
         wind = _finite3(wind_ned_mps)
         if wind is not None:
@@ -242,7 +369,7 @@ class RerunLogger:
         pts = self._paths.get(sysid)
         if pts and len(pts) >= 2:
             self.rec.log(f"world/path/{sysid}", self.rr.LineStrips3D(
-                [pts], colors=[[31, 119, 180]], radii=[0.015]))
+                [pts], colors=[[31, 119, 180]], radii=[self.rr.Radius.ui_points(1.5)]))
 
     def log_setpoint(self, sysid: int, t_s: float, setpoint_ned_m, position_ned_m=None) -> None:
         rr, sysid = self.rr, int(sysid)
@@ -250,14 +377,14 @@ class RerunLogger:
         if sp is None:
             return
         self._at(t_s)
-        self.rec.log(f"world/setpoint/{sysid}", rr.Points3D([sp], colors=[[255, 127, 14]],
-                                                           radii=[0.05]))
+        self.rec.log(f"world/setpoint/{sysid}", rr.Points3D(
+            [sp], colors=[[255, 127, 14]], radii=[rr.Radius.ui_points(3.0)]))
         pos = _finite3(position_ned_m)
         if pos is not None:
             err = [s - p for s, p in zip(sp, pos, strict=True)]
             for name, v in zip(("north", "east", "down"), err, strict=True):
-                self.rec.log(f"plots/{sysid}/position_error_m/{name}", rr.Scalars(v))
-            self.rec.log(f"plots/{sysid}/position_error_m/norm",
+                self.rec.log(f"plots/position_error_m/{sysid}/{name}", rr.Scalars(v))
+            self.rec.log(f"plots/position_error_m/{sysid}/norm",
                          rr.Scalars(math.sqrt(sum(x * x for x in err))))
 
     def log_actuators(self, sysid: int, t_s: float, volts: Sequence[float],
@@ -265,9 +392,9 @@ class RerunLogger:
         rr = self.rr
         self._at(t_s)
         for i, v in enumerate(volts[:4]):
-            self.rec.log(f"plots/{sysid}/motor_voltage_v/{i + 1}", rr.Scalars(float(v)))
+            self.rec.log(f"plots/motor_voltage_v/{sysid}/{i + 1}", rr.Scalars(float(v)))
         for i, w in enumerate((speeds_rad_s or [])[:4]):
-            self.rec.log(f"plots/{sysid}/motor_speed_rad_s/{i + 1}", rr.Scalars(float(w)))
+            self.rec.log(f"plots/motor_speed_rad_s/{sysid}/{i + 1}", rr.Scalars(float(w)))
 
     def log_link(self, sysid: int, t_s: float, counters: Mapping) -> None:
         from gcs.telemetry import link_loss
@@ -280,9 +407,9 @@ class RerunLogger:
             lat = x.get("latency_ms") if isinstance(x, Mapping) else None
             if isinstance(lat, Mapping) and isinstance(lat.get("p50"), int | float) \
                     and math.isfinite(lat["p50"]):
-                self.rec.log(f"plots/{sysid}/link/latency_ms/{d}", rr.Scalars(float(lat["p50"])))
+                self.rec.log(f"plots/link_latency_ms/{sysid}/{d}", rr.Scalars(float(lat["p50"])))
         for d, f in link_loss({"counters": c}).items():
-            self.rec.log(f"plots/{sysid}/link/loss/{d}", rr.Scalars(float(f)))
+            self.rec.log(f"plots/link_loss/{sysid}/{d}", rr.Scalars(float(f)))
 
     def log_event(self, sysid: int, t_s: float, text: str) -> None:
         self._at(t_s)
@@ -295,6 +422,11 @@ class RerunLogger:
                 self._at(self._last_t[sysid])
             self._log_path(sysid)
         self.rec.flush()
+
+    def close(self) -> None:
+        """:meth:`finish`, then end the output (a file's footer, the web viewer's process)."""
+        self.finish()
+        self.output.close()
 
 
 # ---- gcs fly: the telemetry-publisher interface ----------------------------------------------
@@ -369,6 +501,8 @@ class RerunSink:
         return True
 
     def close(self, timeout_s: float = 2.0) -> None:
+        """Called by the flight's end (the telemetry's close): flush, keep the output open
+        (``FlyRerun.close`` ends it)."""
         self.logger.finish()
 
     # FlyOptions.on_tick
@@ -426,10 +560,12 @@ class FlyRerun:
             sink.on_tick(station, t_s)
         return tick
 
+    def finish(self) -> None:
+        """The flight is over: the whole path, flushed (a served viewer stays up)."""
+        self.sink.logger.finish()
+
     def close(self) -> None:
-        self.sink.close()
-        if self.spec.kind == "save":
-            self.sink.logger.rec.disconnect()  # writes the file's footer
+        self.sink.logger.close()
 
 
 def fly_rerun(spec_text: str, mission_ref) -> FlyRerun:
@@ -447,7 +583,12 @@ def fly_rerun(spec_text: str, mission_ref) -> FlyRerun:
         size = {"arm_length_m": v.arm_length_m, "rotor_radius_m": v.propeller_radius_m}
     except (OSError, ValueError, BadInputError) as exc:
         log.warning("rerun: vehicle size unknown (%s)", exc)
-    logger = RerunLogger(open_recording(spec), RealTimeClock().wall_time_s, **size)
+    logger = RerunLogger(open_recording(spec, mission=mission), RealTimeClock().wall_time_s,
+                         **size)
+    if spec.kind == "serve":
+        import sys
+
+        print(f"rerun: web viewer at {web_viewer_url(spec)}", file=sys.stderr, flush=True)
     logger.log_mission(mission)
     return FlyRerun(RerunSink(logger), spec)
 
