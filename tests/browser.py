@@ -122,6 +122,12 @@ class Page:
             time.sleep(period_s)
         return value
 
+    def requested_urls(self) -> list[str]:
+        """Every URL the page has requested so far (Network.requestWillBeSent events)."""
+        self.evaluate("0")  # drain the events that arrived meanwhile
+        return [e["params"]["request"]["url"] for e in self.events
+                if e.get("method") == "Network.requestWillBeSent"]
+
     def screenshot(self, path: str | Path) -> Path:
         data = self.call("Page.captureScreenshot", format="png")["data"]
         Path(path).write_bytes(base64.b64decode(data))
@@ -163,6 +169,7 @@ class Browser:
             targets = [t for t in json.loads(r.read()) if t.get("type") == "page"]
         page = Page(targets[0]["webSocketDebuggerUrl"])
         page.call("Page.enable")
+        page.call("Network.enable")  # requests land in page.events (requested_urls())
         page.call("Page.navigate", url=url)
         return page
 

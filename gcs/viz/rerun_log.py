@@ -623,6 +623,8 @@ def rrd_timeline_values(path: str | Path, entity: str, timeline: str = SIM_TIME
         batch = chunk.to_record_batch()
         if timeline not in batch.schema.names:
             continue
-        col = batch.column(timeline).to_pylist()
-        vals += [v.total_seconds() if hasattr(v, "total_seconds") else float(v) for v in col]
+        import pyarrow as pa
+
+        ns = batch.column(timeline).cast(pa.int64()).to_numpy(zero_copy_only=False)
+        vals += (ns / 1e9).tolist()  # durations and timestamps are in nanoseconds
     return np.sort(np.array(vals, float))
