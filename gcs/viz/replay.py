@@ -8,8 +8,8 @@ up = −down (z), a right-handed set, so the picture is not mirrored and up is u
 * the waypoints with their tolerance spheres, the take-off point, the planned legs;
 * the path flown so far (``truth_*_m``) and the commanded position (``sp_*_m``);
 * the wind (``wind_*_mps``) as an arrow at the vehicle, pointing where the air goes;
-* an inset with the time, phase, speed, tilt and the link's loss over the last second
-  (from the ``link_*_sent/delivered`` counters).
+* an inset with the time, phase, speed, tilt and the link's loss over the last seconds
+  (from the ``link_*_sent/delivered`` counters: ``LOSS_WINDOW_S``).
 
 The axes keep their true metres (the ticks), but a long mission's box is not to scale: each
 axis gets at least ``MIN_BOX_FRACTION`` of the longest one, so a 66 m leg at 1 m altitude is
@@ -51,8 +51,9 @@ DEFAULT_SIZE_PX = (560, 420)
 MIN_BOX_FRACTION = 0.25
 #: the body's arm as drawn, as a fraction of the longest box side
 BODY_FRACTION = 0.045
-#: the loss shown is over this window of the records
-LOSS_WINDOW_S = 1.0
+#: the loss shown is over this window of the records: frames still in flight at its two ends
+#: (a few, varying) make the figure noisy by about (in-flight spread) / (frames sent in it)
+LOSS_WINDOW_S = 3.0
 #: motor i's arm direction in FRD (1 front, 2 left, 3 rear, 4 right, as the seed numbers them)
 ARMS_FRD = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 
@@ -319,7 +320,11 @@ class _Renderer:
         ax.set_ylabel("north m", labelpad=-4, fontsize=8)
         ax.set_zlabel("up m (−down)", labelpad=-4, fontsize=8)
         ax.tick_params(labelsize=7, pad=-2)
-        ax.view_init(elev=22, azim=self._azimuth())
+        from matplotlib.ticker import MaxNLocator
+
+        for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+            axis.set_major_locator(MaxNLocator(4))
+        ax.view_init(elev=34, azim=self._azimuth())
         # static: the plan (take-off → waypoints), waypoints, tolerance spheres, the ground
         plan = [scene.takeoff_ned_m] if scene.takeoff_ned_m is not None else []
         plan += [w.ned_m for w in scene.waypoints]
@@ -369,6 +374,7 @@ class _Renderer:
         self._wind_max = wmax
         self._disc = _disc()
         self._background = None
+        self._cell = None
 
     def _azimuth(self) -> float:
         """Look along the mission's main direction from behind and to its right."""
@@ -429,8 +435,9 @@ class _Renderer:
         else:
             self.wind.set_data_3d([], [], [])
         lu, ld = tr.loss_up[k], tr.loss_down[k]
-        loss = ("loss (1 s)  up " + (f"{100 * lu:4.1f}%" if np.isfinite(lu) else "  - ")
-                + "  dn " + (f"{100 * ld:4.1f}%" if np.isfinite(ld) else "  - "))
+        up = f"{100 * lu:4.1f}%" if np.isfinite(lu) else "  - "
+        dn = f"{100 * ld:4.1f}%" if np.isfinite(ld) else "  - "
+        loss = f"loss ({LOSS_WINDOW_S:g} s) up {up}  dn {dn}"
         self.inset_text = (
             f"t {tr.t_s[k]:6.2f} s   {tr.phase[k]}\n"
             f"speed {self._speed[k]:5.2f} m/s   tilt {self._tilt[k]:4.1f}°\n"
@@ -441,8 +448,10 @@ class _Renderer:
         canvas.draw()
         self._background = canvas.copy_from_bbox(self.fig.bbox)
 
-    def draw_frame(self, k: int) -> np.ndarray:
-        """Frame ``k`` as an (H, W, 3) uint8 RGB array."""
+    def draw_frame(self, k: int):
+        """Frame ``k`` as a pillow RGB image."""
+        from PIL import Image
+
         canvas = self.fig.canvas
         if self._background is None:
             self.draw_static()
@@ -452,23 +461,28 @@ class _Renderer:
         self.rotors.do_3d_projection()
         for a in self.moving:
             a.draw(renderer)
-        return self._with_inset(np.asarray(canvas.buffer_rgba())[..., :3])
+        w, h = canvas.get_width_height()
+        img = Image.frombuffer("RGBA", (w, h), canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
+        img = img.convert("RGB")
+        self._draw_inset(img)
+        return img
 
-    def _with_inset(self, rgb: np.ndarray) -> np.ndarray:
-        """The inset drawn with pillow on a copy of the frame (matplotlib's text layout
-        costs 15 ms a frame; this costs a fraction of one)."""
-        from PIL import Image, ImageDraw
+    def _draw_inset(self, img) -> None:
+        """The inset drawn with pillow (matplotlib's text layout costs 15 ms a frame; this a
+        fraction of one).  Monospace: the box is sized from the character cell."""
+        from PIL import ImageDraw
 
-        img = Image.fromarray(rgb)
         draw = ImageDraw.Draw(img)
+        lines = self.inset_text.split("\n")
+        if self._cell is None:
+            left, top, right, bottom = self._font.getbbox("M")
+            self._cell = (self._font.getlength("M"), bottom + 3)
+        cw, ch = self._cell
         x0, y0 = 6, int(0.075 * img.height)
-        box = draw.multiline_textbbox((x0 + 5, y0 + 4), self.inset_text, font=self._font,
-                                      spacing=2)
-        draw.rectangle((x0, y0, box[2] + 5, box[3] + 5), fill=(255, 255, 255),
-                       outline=(170, 170, 170))
-        draw.multiline_text((x0 + 5, y0 + 4), self.inset_text, font=self._font,
-                            fill=(0, 0, 0), spacing=2)
-        return np.asarray(img)
+        draw.rectangle((x0, y0, x0 + 10 + cw * max(map(len, lines)), y0 + 8 + ch * len(lines)),
+                       fill=(255, 255, 255), outline=(170, 170, 170))
+        for i, line in enumerate(lines):
+            draw.text((x0 + 5, y0 + 4 + i * ch), line, font=self._font, fill=(0, 0, 0))
 
 
 # ---- writing --------------------------------------------------------------------------------
@@ -547,16 +561,15 @@ def render_replay(scene: ReplayScene, track: ReplayTrack, gif: str | Path | None
     try:
         for k in range(track.frames):
             t0 = time.perf_counter()
-            rgb = r.draw_frame(k)
+            img = r.draw_frame(k)
             t1 = time.perf_counter()
             render_s += t1 - t0
             if enc is not None:
-                enc.stdin.write(rgb.tobytes())
+                enc.stdin.write(img.tobytes())
             if gif is not None:
                 if palette is None:
-                    palette = _gif_palette(rgb)
-                images.append(Image.fromarray(rgb).quantize(palette=palette,
-                                                            dither=Image.Dither.NONE))
+                    palette = _gif_palette(np.asarray(img))
+                images.append(img.quantize(palette=palette, dither=Image.Dither.NONE))
             encode_s += time.perf_counter() - t1
         paths = []
         if gif is not None:
@@ -630,3 +643,41 @@ def start_replay_process(run_dir: str | Path, fps: float = DEFAULT_FPS,
     with open(log_path, "wb") as log_file:
         return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log_file,
                                 stderr=subprocess.STDOUT, start_new_session=True)
+
+
+# ---- benchmark ------------------------------------------------------------------------------
+def bench_replay(run_dir: str | Path, repeats: int = 3, out_dir: str | Path | None = None
+                 ) -> dict:
+    """Medians over ``repeats`` of writing a run's replay: GIF alone, GIF + MP4, and the
+    child process ``gcs fly`` starts (interpreter start-up and imports included); seconds.
+    docs/VIEW.md has the command and the figures."""
+    import statistics
+    import sys
+    import tempfile
+
+    run_dir = Path(run_dir)
+    out = Path(out_dir) if out_dir is not None else Path(tempfile.mkdtemp(prefix="replay-"))
+    scene, track = load_replay(run_dir)
+    res: dict[str, list[float]] = {k: [] for k in (
+        "gif_render_s", "gif_encode_s", "gif_total_s", "gif_mp4_total_s", "child_process_s")}
+    for _ in range(repeats):
+        r = render_replay(scene, track, out / REPLAY_GIF)
+        res["gif_render_s"].append(r.render_s)
+        res["gif_encode_s"].append(r.encode_s)
+        res["gif_total_s"].append(r.total_s)
+        if ffmpeg_path() is not None:
+            res["gif_mp4_total_s"].append(
+                render_replay(scene, track, out / REPLAY_GIF, out / REPLAY_MP4).total_s)
+        copy = out / "run"
+        copy.mkdir(exist_ok=True)
+        for name in ("timeseries.csv", "metrics.json"):
+            if (run_dir / name).is_file():
+                shutil.copy(run_dir / name, copy / name)
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "gcs.viz.cli", str(copy)], check=True,
+                       stdout=subprocess.DEVNULL)
+        res["child_process_s"].append(time.perf_counter() - t0)
+    summary = {k: statistics.median(v) for k, v in res.items() if v}
+    summary.update(frames=track.frames, sim_time_s=float(track.t_s[-1] - track.t_s[0]),
+                   size_px=list(DEFAULT_SIZE_PX), repeats=repeats)
+    return summary
