@@ -250,6 +250,12 @@ def tilt_deg(euler_rad: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(np.cos(e[..., 0]) * np.cos(e[..., 1]), -1.0, 1.0)))
 
 
+def _set3d(line, pts: np.ndarray) -> None:
+    """A Line3D's data from (N, 3) points (arrays: matplotlib masks NaNs only in arrays)."""
+    pts = np.asarray(pts, float).reshape(-1, 3)
+    line.set_data_3d(pts[:, 0].copy(), pts[:, 1].copy(), pts[:, 2].copy())
+
+
 def _inset_font(size_px: int):
     """matplotlib's own DejaVu Sans Mono (always installed with it) for pillow."""
     from matplotlib import font_manager
@@ -401,20 +407,19 @@ class _Renderer:
         p_ned = tr.position_ned_m[k]
         c = ned_to_plot(p_ned)
         path = ned_to_plot(tr.path_ned_m[: tr.path_end[k]])
-        self.path.set_data_3d(path[:, 0], path[:, 1], path[:, 2])
-        sp = ned_to_plot(tr.setpoint_ned_m[k])
-        self.setpoint.set_data_3d([sp[0]], [sp[1]], [sp[2]])
+        _set3d(self.path, path)
+        _set3d(self.setpoint, ned_to_plot(tr.setpoint_ned_m[k])[None, :])
         rot = self._rot[k]
         arm_units = BODY_FRACTION * self.box.aspect.max()
         arms = ned_to_plot(ARMS_FRD @ rot.T)   # the four arm directions in the plot frame
         tips = c + self._iso(arms, arm_units)
         nan = np.full(3, np.nan)
         seg = np.array([c, tips[1], nan, c, tips[2], nan, c, tips[3]])
-        self.arms.set_data_3d(seg[:, 0], seg[:, 1], seg[:, 2])
-        self.front.set_data_3d([c[0], tips[0, 0]], [c[1], tips[0, 1]], [c[2], tips[0, 2]])
+        _set3d(self.arms, seg)
+        _set3d(self.front, np.array([c, tips[0]]))
         up = ned_to_plot(rot @ np.array([0.0, 0.0, -1.0]))
         top = c + self._iso(up, 0.6 * arm_units)
-        self.thrust.set_data_3d([c[0], top[0]], [c[1], top[1]], [c[2], top[2]])
+        _set3d(self.thrust, np.array([c, top]))
         radius_units = arm_units * self.scene.rotor_radius_m / max(self.scene.arm_length_m, 1e-3)
         disc = ned_to_plot((self._disc * radius_units) @ rot.T)  # rotor discs in the body plane
         self.rotors.set_verts([tips[i] + disc * self.box.per_unit for i in range(4)])
@@ -431,9 +436,9 @@ class _Renderer:
                              / self.box.per_unit))
             h1, h2 = end + back + 0.5 * side, end + back - 0.5 * side
             a = np.array([start, end, nan, h1, end, h2])
-            self.wind.set_data_3d(a[:, 0], a[:, 1], a[:, 2])
+            _set3d(self.wind, a)
         else:
-            self.wind.set_data_3d([], [], [])
+            _set3d(self.wind, np.zeros((0, 3)))
         lu, ld = tr.loss_up[k], tr.loss_down[k]
         up = f"{100 * lu:4.1f}%" if np.isfinite(lu) else "  - "
         dn = f"{100 * ld:4.1f}%" if np.isfinite(ld) else "  - "
