@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 import shutil
 import signal
 import socket
@@ -221,3 +222,41 @@ def test_that_the_served_web_viewer_loads_in_headless_chromium(tmp_path):
         mon.communicate(timeout=60)
     assert mon.returncode == 0
     assert not _listen_addresses(web) and not _listen_addresses(grpc)  # the viewer is gone
+
+
+@pytest.mark.realtime
+def test_that_gcs_replay_opens_a_window_on_a_display(flown, tmp_path):
+    """Under Xvfb (Debian's ``xvfb``): the window appears (``xwininfo``, x11-utils) and shows
+    the animation (a screenshot of the display changes between two moments)."""
+    import time
+
+    from PIL import ImageChops, ImageGrab
+
+    display = f":{90 + _free_port() % 400}"
+    xvfb = subprocess.Popen(["Xvfb", display, "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    env = {**os.environ, "DISPLAY": display}
+    proc = None
+    try:
+        proc = subprocess.Popen([*GCS, "replay", str(flown)], env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        tree = ""
+        for _ in range(150):
+            tree = subprocess.run(["xwininfo", "-root", "-tree"], env=env,
+                                  capture_output=True, text=True).stdout
+            if "Figure 1" in tree or proc.poll() is not None:
+                break
+            time.sleep(0.2)
+        assert "Figure 1" in tree, (tree, proc.poll())
+        time.sleep(1.0)
+        a = ImageGrab.grab(xdisplay=display)
+        time.sleep(1.0)
+        b = ImageGrab.grab(xdisplay=display)
+        assert ImageChops.difference(a.convert("RGB"), b.convert("RGB")).getbbox() is not None
+        assert proc.poll() is None  # still playing
+    finally:
+        if proc is not None and proc.poll() is None:
+            proc.terminate()
+            proc.communicate(timeout=20)
+        xvfb.terminate()
+        xvfb.wait(timeout=20)
