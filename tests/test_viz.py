@@ -145,6 +145,11 @@ def test_that_a_bad_rerun_target_is_exit_2(tmp_path):
                 ) == 2
     assert main(["fly", SHORT, "--no-zenoh", "--rerun", "save:/no/such/dir/f.rrd"]) == 2
     assert not (tmp_path / "x").exists()
+    # bad input found by the flight itself: no recording is left behind
+    rrd = tmp_path / "f.rrd"
+    assert main(["fly", SHORT, "--no-zenoh", "--mode", "bogus", "--rerun", f"save:{rrd}",
+                 "--out", str(tmp_path / "y")]) == 2
+    assert not rrd.exists()
 
 
 @pytest.mark.realtime

@@ -107,7 +107,15 @@ class FlyViz:
         return other if self.rerun is None else self.rerun.on_tick(other)
 
     def close(self) -> None:
+        """End the recording.  Called from ``gcs fly``'s ``finally``: when the flight failed
+        before its first state (bad input), a ``save:`` file is removed, not left half-made."""
         if self.rerun is None:
+            return
+        failed_early = sys.exc_info()[0] is not None and self.rerun.sink.logger.poses == 0
+        if failed_early:
+            self.rerun.close()
+            if self.rerun.spec.kind == "save":
+                self.rerun.spec.path.unlink(missing_ok=True)
             return
         try:
             self.rerun.finish()
