@@ -128,10 +128,12 @@ def test_that_a_rerun_recording_reads_back_with_one_pose_per_tick(tmp_path):
                    "world/vehicle/1/body", "world/vehicle/1/rotors"):
         assert any(k.startswith("static:") for k in rows[entity]), entity
     for entity in ("world/vehicle/1", "world/path/1", "world/setpoint/1", "world/wind/1",
-                   "plots/attitude_deg/1/roll", "plots/position_error_m/1/norm",
-                   "plots/motor_voltage_v/1/1", "plots/motor_speed_rad_s/1/4",
+                   "plots/attitude_deg/1", "plots/position_error_m/1",
+                   "plots/motor_voltage_v/1", "plots/motor_speed_rad_s/1",
                    "plots/link_latency_ms/1/uplink", "plots/link_loss/1/downlink"):
         assert entity in rows and sum(rows[entity].values()) > 0, entity
+    # the attitude: one row per tick, three series in it (roll, pitch, yaw)
+    assert rows["plots/attitude_deg/1"]["Scalars:scalars"] == len(_times(out, "est_north_m"))
     # one pose per ground tick that had an estimate, at that tick's time
     ticks = _times(out, need="est_north_m")
     assert rows["world/vehicle/1"]["Transform3D:translation"] == len(ticks)
@@ -172,7 +174,7 @@ def test_that_gcs_monitor_bridges_a_two_vehicle_swarm_into_rerun(tmp_path):
         poses = rows.get(f"world/vehicle/{sysid}", {}).get("Transform3D:translation", 0)
         assert poses > 50, (sysid, err)
         assert f"world/vehicle/{sysid}/body" in rows
-        assert sum(rows.get(f"plots/motor_speed_rad_s/{sysid}/1", {}).values()) > 0
+        assert sum(rows.get(f"plots/motor_speed_rad_s/{sysid}", {}).values()) > 0
 
 
 def _listen_addresses(port: int) -> set[str]:

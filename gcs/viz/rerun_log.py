@@ -15,11 +15,13 @@ entity                                      what
                                             ``path_period_s``)
 ``world/setpoint/{sysid}``                  the commanded position (``gcs fly`` only)
 ``world/wind/{sysid}``                      the wind at the vehicle (an arrow, m/s drawn as m)
-``plots/attitude_deg/{sysid}/{roll,pitch,yaw}``  Euler angles
+``plots/attitude_deg/{sysid}``              Euler angles [roll, pitch, yaw] (one entity,
+                                            several series: ``SERIES``)
 ``plots/speed_mps/{sysid}``                 ground speed
-``plots/position_error_m/{sysid}/{north,east,down,norm}``  commanded − estimated (``gcs fly``)
-``plots/motor_voltage_v/{sysid}/{1..4}``    from ACTUATOR_OUTPUT_STATUS (the vehicle's report)
-``plots/motor_speed_rad_s/{sysid}/{1..4}``  idem
+``plots/position_error_m/{sysid}``          commanded − estimated [north, east, down, norm]
+                                            (``gcs fly`` only)
+``plots/motor_voltage_v/{sysid}``           motors [1..4], from ACTUATOR_OUTPUT_STATUS
+``plots/motor_speed_rad_s/{sysid}``         idem
 ``plots/link_latency_ms/{sysid}/{uplink,downlink}``  the link's p50 latency
 ``plots/link_loss/{sysid}/{uplink,downlink}``  lost fraction (``sum(dropped_*)/sent``)
 ``events/{sysid}``                          mission phases (a text log)
@@ -175,6 +177,10 @@ def start_web_viewer(spec: RerunSpec, timeout_s: float = 30.0) -> subprocess.Pop
                          f"{spec.web_port}/{spec.grpc_port}: {last[0]}")
 
 
+#: the series of each multi-series plot entity ``plots/{entity}/{sysid}``
+SERIES = {"attitude_deg": ("roll", "pitch", "yaw"),
+          "position_error_m": ("north", "east", "down", "norm"),
+          "motor_voltage_v": ("1", "2", "3", "4"), "motor_speed_rad_s": ("1", "2", "3", "4")}
 PLOTS = (("attitude_deg", "attitude, deg"), ("position_error_m", "position error, m"),
          ("speed_mps", "speed, m/s"), ("motor_voltage_v", "motor voltages, V"),
          ("motor_speed_rad_s", "motor speeds, rad/s"), ("link_latency_ms", "link latency, ms"),
@@ -287,10 +293,14 @@ class RerunLogger:
         self._known: set[int] = set()
         self._last_t: dict[int, float] = {}
         self.poses = 0
+        self._t_set: float | None = None
         rec.log("world", self.rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True)
 
     # -- time
     def _at(self, t_s: float) -> None:
+        if t_s == self._t_set:  # the same tick (state, then set-point): already set
+            return
+        self._t_set = t_s
         self.rec.set_time(SIM_TIME, duration=float(t_s))
         self.rec.set_time(WALL_TIME, timestamp=self._wall())
 
@@ -320,6 +330,16 @@ class RerunLogger:
             return
         self._known.add(sysid)
         rr, arm, rad = self.rr, self.arm_length_m, self.rotor_radius_m
+        for entity, names in SERIES.items():  # the names of each multi-series plot
+            self.rec.log(f"plots/{entity}/{sysid}",
+                         rr.SeriesLines(names=[f"{sysid} {n}" for n in names]), static=True)
+        # styles once (static); each tick logs only the positions (latest-at joins them)
+        self.rec.log(f"world/wind/{sysid}", rr.Arrows3D.from_fields(colors=[[23, 190, 207]]),
+                     static=True)
+        self.rec.log(f"world/path/{sysid}", rr.LineStrips3D.from_fields(
+            colors=[[31, 119, 180]], radii=[rr.Radius.ui_points(1.5)]), static=True)
+        self.rec.log(f"world/setpoint/{sysid}", rr.Points3D.from_fields(
+            colors=[[255, 127, 14]], radii=[rr.Radius.ui_points(3.0)]), static=True)
         base = f"world/vehicle/{sysid}"
         self.rec.log(f"{base}/body", rr.Boxes3D(
             centers=[[0, 0, 0], [0, 0, 0]], half_sizes=[[arm, 0.012, 0.008], [0.012, arm, 0.008]],
@@ -347,18 +367,15 @@ class RerunLogger:
         self.rec.log(f"world/vehicle/{sysid}", rr.Transform3D(
             translation=pos, quaternion=rr.Quaternion(xyzw=quaternion_xyzw(euler))))
         self.poses += 1
-        deg = [math.degrees(a) for a in euler]
-        for name, v in zip(("roll", "pitch", "yaw"), deg, strict=True):
-            self.rec.log(f"plots/attitude_deg/{sysid}/{name}", rr.Scalars(v))
+        self.rec.log(f"plots/attitude_deg/{sysid}", rr.Scalars([math.degrees(a) for a in euler]))
         vel = _finite3(velocity_ned_mps)
         if vel is not None:
             self.rec.log(f"plots/speed_mps/{sysid}", rr.Scalars(math.sqrt(sum(x * x
                                                                              for x in vel))))
         wind = _finite3(wind_ned_mps)
         if wind is not None:
-            self.rec.log(f"world/wind/{sysid}", rr.Arrows3D(
-                origins=[[pos[0], pos[1], pos[2] - 0.4]], vectors=[wind],
-                colors=[[23, 190, 207]]))
+            self.rec.log(f"world/wind/{sysid}", rr.Arrows3D.from_fields(
+                origins=[[pos[0], pos[1], pos[2] - 0.4]], vectors=[wind]))
         path = self._paths.setdefault(sysid, [])
         path.append(pos)
         if t_s >= self._next_path_s.get(sysid, -math.inf):
@@ -368,8 +385,7 @@ class RerunLogger:
     def _log_path(self, sysid: int) -> None:
         pts = self._paths.get(sysid)
         if pts and len(pts) >= 2:
-            self.rec.log(f"world/path/{sysid}", self.rr.LineStrips3D(
-                [pts], colors=[[31, 119, 180]], radii=[self.rr.Radius.ui_points(1.5)]))
+            self.rec.log(f"world/path/{sysid}", self.rr.LineStrips3D.from_fields(strips=[pts]))
 
     def log_setpoint(self, sysid: int, t_s: float, setpoint_ned_m, position_ned_m=None) -> None:
         rr, sysid = self.rr, int(sysid)
@@ -377,24 +393,23 @@ class RerunLogger:
         if sp is None:
             return
         self._at(t_s)
-        self.rec.log(f"world/setpoint/{sysid}", rr.Points3D(
-            [sp], colors=[[255, 127, 14]], radii=[rr.Radius.ui_points(3.0)]))
+        self.rec.log(f"world/setpoint/{sysid}", rr.Points3D.from_fields(positions=[sp]))
         pos = _finite3(position_ned_m)
         if pos is not None:
             err = [s - p for s, p in zip(sp, pos, strict=True)]
-            for name, v in zip(("north", "east", "down"), err, strict=True):
-                self.rec.log(f"plots/position_error_m/{sysid}/{name}", rr.Scalars(v))
-            self.rec.log(f"plots/position_error_m/{sysid}/norm",
-                         rr.Scalars(math.sqrt(sum(x * x for x in err))))
+            self.rec.log(f"plots/position_error_m/{sysid}",
+                         rr.Scalars(err + [math.sqrt(sum(x * x for x in err))]))
 
     def log_actuators(self, sysid: int, t_s: float, volts: Sequence[float],
                       speeds_rad_s: Sequence[float] | None = None) -> None:
         rr = self.rr
         self._at(t_s)
-        for i, v in enumerate(volts[:4]):
-            self.rec.log(f"plots/motor_voltage_v/{sysid}/{i + 1}", rr.Scalars(float(v)))
-        for i, w in enumerate((speeds_rad_s or [])[:4]):
-            self.rec.log(f"plots/motor_speed_rad_s/{sysid}/{i + 1}", rr.Scalars(float(w)))
+        if len(volts) >= 4:
+            self.rec.log(f"plots/motor_voltage_v/{sysid}", rr.Scalars([float(v)
+                                                                      for v in volts[:4]]))
+        if speeds_rad_s is not None and len(speeds_rad_s) >= 4:
+            self.rec.log(f"plots/motor_speed_rad_s/{sysid}",
+                         rr.Scalars([float(w) for w in speeds_rad_s[:4]]))
 
     def log_link(self, sysid: int, t_s: float, counters: Mapping) -> None:
         from gcs.telemetry import link_loss
