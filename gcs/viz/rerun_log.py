@@ -220,8 +220,7 @@ def blueprint(mission=None):
                            for k, n in PLOTS[:3]]),
                 rrb.Tabs(*[rrb.TimeSeriesView(origin=f"plots/{k}", name=n)
                            for k, n in PLOTS[3:]]),
-                rrb.TextLogView(origin="events", name="phases"),
-                row_shares=[3, 3, 1]),
+                row_shares=[1, 1]),
             column_shares=[3, 2]),
         rrb.TimePanel(timeline=SIM_TIME),
         collapse_panels=True)
