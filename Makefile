@@ -8,6 +8,11 @@ PY := $(VENV)/bin/python
 CORE := $(VENV)/.installed-core
 DEV := $(VENV)/.installed-dev
 BENCH := $(VENV)/.installed-bench
+SYSDEPS := $(VENV)/.installed-sysdeps
+# Debian packages the tests drive (tests/test_viz.py: headless Chromium for the Rerun web viewer,
+# ffmpeg for the MP4 replay, Xvfb for the replay window); root installs them, others via sudo
+SYSTEM_PACKAGES := chromium ffmpeg xvfb x11-utils
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 .PHONY: demo test lint eval bench clean
 
@@ -22,7 +27,15 @@ $(DEV): pyproject.toml | $(PY)
 	# torch first: 2.13.0 is the CPU build; a later torch>=2.3 is then already satisfied
 	$(PY) -m pip install --quiet torch==2.13.0
 	$(PY) -m pip install --quiet -e '.[dev]'
+	$(VENV)/bin/rerun analytics disable >/dev/null  # Rerun's usage statistics off
 	touch $@ $(CORE) $(BENCH)
+
+$(SYSDEPS): | $(PY)
+	command -v chromium >/dev/null && command -v ffmpeg >/dev/null && \
+	  command -v Xvfb >/dev/null && command -v xwininfo >/dev/null || \
+	  { $(SUDO) apt-get update -q && \
+	    $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y -q $(SYSTEM_PACKAGES); }
+	touch $@
 
 $(BENCH): pyproject.toml | $(PY)
 	$(PY) -m pip install --quiet -e '.[bench]'
@@ -31,7 +44,7 @@ $(BENCH): pyproject.toml | $(PY)
 demo: $(CORE)
 	$(VENV)/bin/gcs demo
 
-test: $(DEV)
+test: $(DEV) $(SYSDEPS)
 	$(VENV)/bin/ruff check .
 	$(PY) -m pytest
 
