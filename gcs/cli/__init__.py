@@ -28,6 +28,7 @@ from gcs.cli import (
     link,
     monitor,
     plant,
+    replay,
     report,
     sitl,
     sweep,
@@ -52,6 +53,7 @@ app.command("latency")(latency.latency)
 app.command("status")(vehicle.status)
 app.add_typer(vehicle.params_app, name="params")
 app.command("report")(report.report)
+app.command("replay")(replay.replay)
 app.command("sitl")(sitl.sitl)
 app.command("monitor")(monitor.monitor)
 app.command("zenoh-router")(monitor.zenoh_router)
