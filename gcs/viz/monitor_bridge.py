@@ -77,7 +77,7 @@ def run_bridge(options: ZenohOptions, spec: RerunSpec, *, count: int | None = No
                timeout_s: float | None = None, queue_size: int = 65536,
                mission=None) -> BridgeModel:
     """Bridge until SIGTERM / Ctrl-C, ``count`` samples or ``timeout_s``; returns the model."""
-    from gcs.telemetry.monitor import _stop_on_sigterm
+    from gcs.telemetry.monitor import stop_on_sigterm
 
     clock = RealTimeClock()
     queue = DropOldestQueue(queue_size)
@@ -90,7 +90,7 @@ def run_bridge(options: ZenohOptions, spec: RerunSpec, *, count: int | None = No
         queue.put((str(sample.key_expr), sample.payload.to_bytes(), clock.wall_time_s()))
 
     deadline = None if timeout_s is None else clock.now() + timeout_s
-    with _stop_on_sigterm() as stop, open_session(options) as session:
+    with stop_on_sigterm() as stop, open_session(options) as session:
         subs = [session.declare_subscriber(k, on_sample) for k in BRIDGE_KEYS]
         print(f"gcs monitor: bridging zenoh to Rerun ({spec.kind})", file=sys.stderr, flush=True)
         try:
