@@ -231,7 +231,7 @@ link: usb-radio-20ms
 
 @pytest.mark.slow
 def test_row17_killing_a_sweeps_parent_ends_its_workers(tmp_path):
-    psutil = pytest.importorskip("psutil")
+    import psutil  # in [dev] (the sweep workers test)
     mission = tmp_path / "micro.yaml"
     mission.write_text(MICRO)
     spec = tmp_path / "s.yaml"
