@@ -10,9 +10,6 @@ import math
 import time
 
 import pytest
-
-mavsdk = pytest.importorskip("mavsdk")
-
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.plugins.action import Action  # noqa: E402
 from mavsdk.plugins.mission_raw import MissionItem, MissionRaw  # noqa: E402

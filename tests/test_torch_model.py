@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-torch = pytest.importorskip("torch")
+import torch  # noqa: E402 - in [dev] ([train])
 
 from core.rotations import euler_to_quat  # noqa: E402
 from core.vehicle import load_vehicle  # noqa: E402

@@ -11,7 +11,6 @@ from __future__ import annotations
 import csv
 import math
 import os
-import shutil
 import signal
 import socket
 import subprocess
@@ -64,7 +63,6 @@ def test_that_the_replay_has_a_frame_per_tenth_of_a_simulated_second(flown):
     assert not (flown / PENDING).exists()  # the child finished and cleaned up
 
 
-@pytest.mark.skipif(shutil.which("ffprobe") is None, reason="ffmpeg is installed by make")
 def test_that_the_mp4_holds_the_same_frames(flown):
     out = subprocess.run(
         ["ffprobe", "-v", "error", "-count_frames", "-select_streams", "v:0", "-show_entries",
