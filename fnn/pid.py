@@ -223,6 +223,21 @@ def _clip_norm(v: np.ndarray, limit: float) -> tuple[np.ndarray, bool]:
     return v, False
 
 
+def _norm2(x: float, y: float) -> float:
+    """``np.linalg.norm`` of ``[x, y]``, bit for bit (its BLAS dot, not ``x*x + y*y``)."""
+    a = np.array((x, y))
+    return math.sqrt(a.dot(a))
+
+
+def _clip_norm2(x: float, y: float, limit: float) -> tuple[float, float, bool]:
+    """``_clip_norm`` of the 2-vector ``[x, y]`` on floats (bit-identical)."""
+    n = _norm2(x, y)
+    if n > limit:
+        s = limit / n
+        return x * s, y * s, True
+    return x, y, False
+
+
 # ---- stages -------------------------------------------------------------------------------------
 class PositionLoop:
     """Position error -> velocity demand (NED), horizontal speed <= ``max_horizontal_speed``."""
@@ -234,15 +249,18 @@ class PositionLoop:
         pass
 
     def update(self, position_ned_m: np.ndarray, target: PositionTarget) -> np.ndarray:
+        # Python floats in numpy's order of operations (bit-identical); the norm stays numpy's
         g = self.gains
-        v = np.array(target.velocity_ned_mps, dtype=float)
+        v0, v1, v2 = (float(x) for x in target.velocity_ned_mps)
         if target.position_ned_m is not None:
-            err = np.asarray(target.position_ned_m, dtype=float) - np.asarray(position_ned_m)
-            v[:2] += g.kp_horizontal_1_s * err[:2]
-            v[2] += g.kp_vertical_1_s * err[2]
-        v[:2], _ = _clip_norm(v[:2], g.max_horizontal_speed_mps)
-        v[2] = min(max(v[2], -g.max_climb_mps), g.max_descent_mps)
-        return v
+            t0, t1, t2 = (float(x) for x in target.position_ned_m)
+            p0, p1, p2 = (float(x) for x in position_ned_m)
+            kh = g.kp_horizontal_1_s
+            v0 += kh * (t0 - p0)
+            v1 += kh * (t1 - p1)
+            v2 += g.kp_vertical_1_s * (t2 - p2)
+        v0, v1, _ = _clip_norm2(v0, v1, g.max_horizontal_speed_mps)
+        return np.array([v0, v1, min(max(v2, -g.max_climb_mps), g.max_descent_mps)])
 
 
 @dataclass(frozen=True)
@@ -279,36 +297,50 @@ class VelocityLoop:
 
     def update(self, dt_s, velocity_ned_mps, velocity_demand_ned_mps, yaw_rad,
                acceleration_ff_ned_mps2=None) -> ThrustDemand:
+        # Python floats in numpy's order of operations (bit-identical to the array code this
+        # replaced, tests/test_pid_floats.py); norms and dots stay numpy's (BLAS)
         g, p = self.gains, self.params
-        err = np.asarray(velocity_demand_ned_mps, dtype=float) - np.asarray(velocity_ned_mps)
-        kp = np.array([g.kp_horizontal_1_s, g.kp_horizontal_1_s, g.kp_vertical_1_s])
-        acc = kp * err + self.integral_mps2 + self._drag_feedforward(velocity_demand_ned_mps)
+        d0, d1, d2 = (float(x) for x in velocity_demand_ned_mps)
+        m0, m1, m2 = (float(x) for x in velocity_ned_mps)
+        e0, e1, e2 = d0 - m0, d1 - m1, d2 - m2
+        i0, i1, i2 = (float(x) for x in self.integral_mps2)
+        kh, kv = g.kp_horizontal_1_s, g.kp_vertical_1_s
+        # _drag_feedforward: (c * area) * |v| * v, area (A_h, A_h, 0)
+        c = g.drag_feedforward * 0.5 * p.air_density_kg_m3 / p.mass_kg
+        ca = c * p.drag_area_horizontal_m2
+        cz = c * 0.0
+        a0 = kh * e0 + i0 + ca * abs(d0) * d0
+        a1 = kh * e1 + i1 + ca * abs(d1) * d1
+        a2 = kv * e2 + i2 + cz * abs(d2) * d2
         if acceleration_ff_ned_mps2 is not None:
-            acc = acc + np.asarray(acceleration_ff_ned_mps2, dtype=float)
+            f0, f1, f2 = (float(x) for x in acceleration_ff_ned_mps2)
+            a0, a1, a2 = a0 + f0, a1 + f1, a2 + f2
         m = p.mass_kg
-        f_up_raw = m * (p.gravity_mps2 - acc[2])
+        f_up_raw = m * (p.gravity_mps2 - a2)
         f_up = min(max(f_up_raw, g.min_thrust_fraction_of_weight * p.weight_n),
                    self._max_thrust_n * math.cos(math.radians(g.max_tilt_deg)))
         vert_sat = f_up != f_up_raw
-        f_h, tilt_sat = _clip_norm(m * acc[:2], f_up * math.tan(math.radians(g.max_tilt_deg)))
-        thrust_vec = np.array([f_h[0], f_h[1], -f_up])
+        h0, h1, tilt_sat = _clip_norm2(m * a0, m * a1,
+                                       f_up * math.tan(math.radians(g.max_tilt_deg)))
         # conditional integration: freeze an axis whose output is saturated the same way
-        ki = np.array([g.ki_horizontal_1_s2, g.ki_horizontal_1_s2, g.ki_vertical_1_s2])
-        lim = np.array([g.max_integrated_error_horizontal_mps] * 2
-                       + [g.max_integrated_error_vertical_mps])
-        step = ki * np.minimum(np.maximum(err, -lim), lim) * dt_s
-        if tilt_sat and float(np.dot(err[:2], acc[:2])) > 0:
-            step[:2] = 0.0
-        if vert_sat and (f_up_raw - f_up) * (-err[2]) > 0:
-            step[2] = 0.0
-        integral = self.integral_mps2 + step
-        integral[:2], _ = _clip_norm(integral[:2], g.max_integral_horizontal_mps2)
-        integral[2] = min(max(integral[2], -g.max_integral_vertical_mps2),
-                          g.max_integral_vertical_mps2)
-        self.integral_mps2 = integral
+        kih, kiv = g.ki_horizontal_1_s2, g.ki_vertical_1_s2
+        lh, lv = g.max_integrated_error_horizontal_mps, g.max_integrated_error_vertical_mps
+        s0 = kih * min(max(e0, -lh), lh) * dt_s
+        s1 = kih * min(max(e1, -lh), lh) * dt_s
+        s2 = kiv * min(max(e2, -lv), lv) * dt_s
+        if tilt_sat:
+            ea = np.array((e0, e1))
+            if float(ea.dot(np.array((a0, a1)))) > 0:
+                s0 = s1 = 0.0
+        if vert_sat and (f_up_raw - f_up) * (-e2) > 0:
+            s2 = 0.0
+        i0, i1, _ = _clip_norm2(i0 + s0, i1 + s1, g.max_integral_horizontal_mps2)
+        lz = g.max_integral_vertical_mps2
+        self.integral_mps2 = np.array([i0, i1, min(max(i2 + s2, -lz), lz)])
+        thrust_vec = np.array((h0, h1, -f_up))
         return ThrustDemand(
-            quaternion=attitude_from_thrust_vector(thrust_vec, yaw_rad),
-            thrust_n=float(np.linalg.norm(thrust_vec)),
+            quaternion=np.array(thrust_attitude_scalar(h0, h1, -f_up, float(yaw_rad))),
+            thrust_n=math.sqrt(thrust_vec.dot(thrust_vec)),
             tilt_saturated=tilt_sat,
         )
 
@@ -324,15 +356,16 @@ class AttitudeLoop:
 
     def update(self, quaternion, quaternion_demand, rates_ff_frd_rad_s=None) -> np.ndarray:
         g = self.gains
-        err = attitude_error_frd(quaternion, quaternion_demand)
-        kp = np.array([g.kp_roll_pitch_1_s, g.kp_roll_pitch_1_s, g.kp_yaw_1_s])
-        rate = kp * err
+        x, y, z = attitude_error_scalar([float(v) for v in quaternion],
+                                        [float(v) for v in quaternion_demand])
+        kr = g.kp_roll_pitch_1_s
+        r0, r1, r2 = kr * x, kr * y, g.kp_yaw_1_s * z
         if rates_ff_frd_rad_s is not None:
-            rate = rate + np.asarray(rates_ff_frd_rad_s, dtype=float)
+            f0, f1, f2 = (float(v) for v in rates_ff_frd_rad_s)
+            r0, r1, r2 = r0 + f0, r1 + f1, r2 + f2
         rp = math.radians(g.max_rate_roll_pitch_deg_s)
         ry = math.radians(g.max_rate_yaw_deg_s)
-        lim = np.array([rp, rp, ry])
-        return np.minimum(np.maximum(rate, -lim), lim)
+        return np.array([min(max(r0, -rp), rp), min(max(r1, -rp), rp), min(max(r2, -ry), ry)])
 
 
 class RateLoop:
@@ -347,6 +380,10 @@ class RateLoop:
         self.kp = np.array([gains.kp_roll_pitch_1_s, gains.kp_roll_pitch_1_s, gains.kp_yaw_1_s])
         self.ki = np.array([gains.ki_roll_pitch_1_s2, gains.ki_roll_pitch_1_s2, gains.ki_yaw_1_s2])
         self.kd = np.array([gains.kd_roll_pitch, gains.kd_roll_pitch, gains.kd_yaw])
+        self._inertia = tuple(float(v) for v in self.inertia)
+        self._kp = tuple(float(v) for v in self.kp)
+        self._ki = tuple(float(v) for v in self.ki)
+        self._kd = tuple(float(v) for v in self.kd)
         self.reset()
 
     def reset(self) -> None:
@@ -355,24 +392,35 @@ class RateLoop:
         self._accel_filtered = np.zeros(3)
 
     def update(self, dt_s, rates_frd_rad_s, rate_demand_frd_rad_s, saturated=None) -> np.ndarray:
-        w = np.asarray(rates_frd_rad_s, dtype=float)
-        err = np.asarray(rate_demand_frd_rad_s, dtype=float) - w
+        # per axis on Python floats, in the order of the array code this replaced
+        # (bit-identical, tests/test_pid_floats.py)
+        w = [float(v) for v in rates_frd_rad_s]
+        err = [d - wi for d, wi in zip((float(v) for v in rate_demand_frd_rad_s), w,
+                                       strict=True)]
+        filt = [float(v) for v in self._accel_filtered]
         if self._last_rates is not None and dt_s > 0:
-            raw = (w - self._last_rates) / dt_s
             a = 1.0 - math.exp(-2 * math.pi * self.gains.derivative_cutoff_hz * dt_s)
-            self._accel_filtered = self._accel_filtered + a * (raw - self._accel_filtered)
+            filt = [f + a * ((wi - li) / dt_s - f)
+                    for f, wi, li in zip(filt, w, self._last_rates, strict=True)]
+            self._accel_filtered = filt
         self._last_rates = w
-        alpha = self.kp * err + self.integral_rad_s2 - self.kd * self._accel_filtered
-        step = self.ki * err * dt_s
+        kp, ki, kd = self._kp, self._ki, self._kd
+        integral = [float(v) for v in self.integral_rad_s2]
+        alpha = [kp[i] * err[i] + integral[i] - kd[i] * filt[i] for i in range(3)]
+        step = [ki[i] * err[i] * dt_s for i in range(3)]
         if saturated is not None:
             # freeze an axis the mixer could not deliver, while the error pushes the same way
-            step = np.where(np.asarray(saturated) & (err * alpha > 0), 0.0, step)
+            for i, sat in enumerate(saturated):
+                if sat and err[i] * alpha[i] > 0:
+                    step[i] = 0.0
         lim = self.gains.max_integral_rad_s2
-        self.integral_rad_s2 = np.minimum(np.maximum(self.integral_rad_s2 + step, -lim), lim)
-        ix, iy, iz = self.inertia
-        gyro = np.array([(iz - iy) * w[1] * w[2], (ix - iz) * w[2] * w[0],
-                         (iy - ix) * w[0] * w[1]])  # w x (I w)
-        return self.inertia * alpha + gyro
+        self.integral_rad_s2 = np.array([min(max(integral[i] + step[i], -lim), lim)
+                                         for i in range(3)])
+        ix, iy, iz = self._inertia
+        w0, w1, w2 = w
+        return np.array([ix * alpha[0] + (iz - iy) * w1 * w2,  # I alpha + w x (I w)
+                         iy * alpha[1] + (ix - iz) * w2 * w0,
+                         iz * alpha[2] + (iy - ix) * w0 * w1])
 
 
 # ---- cascades -----------------------------------------------------------------------------------
