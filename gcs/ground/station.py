@@ -309,10 +309,11 @@ class GroundStation:
                        target_system=c.target_system, target_component=c.target_component,
                        type_mask=0b00000111, q=[float(a) for a in q], body_roll_rate=0.0,
                        body_pitch_rate=0.0, body_yaw_rate=0.0,
-                       thrust=float(np.clip(cmd.thrust_norm, 0.0, 1.0)))
+                       thrust=float(min(max(float(cmd.thrust_norm), 0.0), 1.0)))
         else:
             vmax = self.params.max_motor_voltage_v
-            controls = [float(np.clip(v / vmax, 0.0, 1.0)) for v in np.asarray(cmd, float)]
+            # min(max(...)) is np.clip's result, -0.0 and NaN included, without its call
+            controls = [float(min(max(v / vmax, 0.0), 1.0)) for v in np.asarray(cmd, float)]
             self._send(out, "SET_ACTUATOR_CONTROL_TARGET", now_s,
                        time_usec=int(now_s * 1e6), group_mlx=0,
                        target_system=c.target_system, target_component=c.target_component,
