@@ -11,6 +11,8 @@ subclasses ``core.errors.BadInput``) print one line and exit 2; anything else un
 
 from __future__ import annotations
 
+import atexit
+import gc
 import logging
 import sys
 
@@ -63,9 +65,22 @@ app.command("sweep")(sweep.sweep_command)
 app.command("demo")(demo.demo)
 
 
+def _freeze_heap_at_exit() -> None:
+    """Collect the garbage once, then freeze what is left: the interpreter's own collections
+    while it tears the modules down then skip the heap (numba, pydantic, numpy, the flight's
+    objects), which took ~0.7 s of every ``gcs fly`` process (docs/BENCHMARKS.md).  The
+    collection first finalizes unreachable objects as a normal exit would."""
+    gc.collect()
+    gc.freeze()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``gcs`` console script."""
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    # registered on every call, it runs at interpreter exit, before the atexit handlers that
+    # were registered earlier (a library's, e.g. logging.shutdown); once is enough
+    atexit.unregister(_freeze_heap_at_exit)
+    atexit.register(_freeze_heap_at_exit)
     args = sys.argv[1:] if argv is None else list(argv)
     if args and not {"--help", "-h"} & set(args):
         # a first run's numba compile says so on stderr (help needs no numba: not loaded then)
