@@ -19,6 +19,7 @@ publisher only enqueues (``gcs.telemetry.publisher``).  A run ends with each cra
 
 from __future__ import annotations
 
+import gc
 import json
 import logging
 import subprocess
@@ -150,6 +151,10 @@ def run_loop(source: FrameSource, crafts: Sequence[Craft], opts: FlyOptions) -> 
         wall0 = time.perf_counter()
         for c in crafts:
             c.recorder.open()
+        # the heap of the set-up (modules, numba, configs, the world) out of the cyclic
+        # collector's way while flying: a full collection took ~80 ms per flight; unfrozen
+        # after the flight, so an in-process caller's garbage is collected as before
+        gc.freeze()
         while flying and t < stop_at + 1e-9:
             t = source.wait(next_tick)
             inbound = source.exchange(t)
@@ -187,6 +192,7 @@ def run_loop(source: FrameSource, crafts: Sequence[Craft], opts: FlyOptions) -> 
             if c.tlog is not None:
                 c.tlog.close()
             c.recorder.close(clean=clean)
+        gc.unfreeze()
     return LoopStats(time.perf_counter() - wall0, t, lags)
 
 
