@@ -258,8 +258,12 @@ class LinkEmulator:
 
     def next_due_s(self) -> float | None:
         """The earliest due time over both directions, or None."""
-        dues = [d for d in (self.uplink.next_due_s(), self.downlink.next_due_s()) if d is not None]
-        return min(dues) if dues else None
+        # called at every event of a lockstep flight: the two heaps' heads read directly
+        up, down = self.uplink._heap, self.downlink._heap
+        if up:
+            u = up[0][0]
+            return min(u, down[0][0]) if down else u
+        return down[0][0] if down else None
 
     def counters(self, now_s: float | None = None) -> dict[str, Any]:
         """``{"profile": name, "uplink": {...}, "downlink": {...}}``, JSON-able."""
