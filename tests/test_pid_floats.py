@@ -110,7 +110,7 @@ class RateRef:
         return L.inertia * alpha + gyro
 
 
-# ---- the comparisons ------------------------------------------------------------------------------
+# ---- the comparisons ------------------------------------------------------------------------
 CONFIG = load_pid_config()
 PARAMS = load_vehicle()
 CASCADES = ("onboard", "offboard_motors", "offboard_attitude")
