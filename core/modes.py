@@ -23,6 +23,12 @@ class ControllerName(StrEnum):
     """The ground station's flight controllers."""
 
     PID = "pid"
+    #: the same PID cascade, its gains found by the closed-loop tuner (``configs/controllers/
+    #: pid-tuned.yaml``, ``gcs train``)
+    PID_TUNED = "pid-tuned"
+    #: the imitation target of the fuzzy-neural networks (``fnn.hierarchy.TeacherLaws``) flown
+    #: directly
+    TEACHER = "teacher"
     FNN = "fnn"
     FNN_STATIC = "fnn-static"
 

@@ -33,6 +33,7 @@ from fnn.hierarchy import (
     HierarchyConfig,
     HierarchyConfigError,
     NetworkBank,
+    TeacherLaws,
     load_config,
 )
 from fnn.loops import GROUPS, LOOPS, ONBOARD_GROUP, ONBOARD_LOOPS
@@ -146,6 +147,19 @@ def make_fnn_controller(model, params: VehicleParams,
     return ctrl
 
 
+def make_teacher_controller(model, params: VehicleParams,
+                            mode: ControlMode | str = ControlMode.OFFBOARD_MOTORS,
+                            config: HierarchyConfig | None = None) -> FnnHierarchy:
+    """``--controller teacher``: the hierarchy on the teacher's saturated PID laws
+    (``fnn.hierarchy.TeacherLaws``, the imitation target of the networks) flown directly, no
+    networks, no adaptation (the ablation's reference for what the networks add)."""
+    if model is not None:
+        params = params.for_plant(model)
+    cfg = config if config is not None else load_config()
+    return FnnHierarchy(TeacherLaws(cfg), cfg, params, mode, adapter=None,
+                        name=ControllerName.TEACHER)
+
+
 class FnnOnboard:
     """The fuzzy-neural attitude controller on board the SITL vehicle
     (``core.protocols.OnboardController``, called at >= 250 Hz).
@@ -195,4 +209,5 @@ class FnnOnboard:
 
 
 __all__ = ["DEFAULT_WEIGHTS", "FnnFlightController", "FnnOnboard", "WeightsFileError",
-           "default_weights_available", "load_weights", "make_fnn_controller"]
+           "default_weights_available", "load_weights", "make_fnn_controller",
+           "make_teacher_controller"]
