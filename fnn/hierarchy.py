@@ -72,7 +72,7 @@ DEFAULT_CONFIG = config_path("fnn", "controller.yaml")
 __all__ = ["ATTITUDE_LOOPS", "GROUPS", "LOOPS", "ONBOARD_GROUP", "ONBOARD_LOOPS",
            "POSITION_LOOPS", "AnfisGroup", "FnnHierarchy", "HierarchyConfig",
            "HierarchyConfigError", "LawBank", "LoopSpec", "NetworkBank", "TeacherLaws",
-           "config_from_dict", "load_config", "teacher_output"]
+           "config_from_dict", "load_config", "loop_law_output", "teacher_output"]
 
 
 class HierarchyConfigError(BadInput):
@@ -96,6 +96,12 @@ class LoopSpec:
     i_max: NonNeg
     #: errors beyond this are not integrated (transients are the proportional term's job)
     i_error_max: NonNeg
+    #: error-dependent gains of the law (0: the linear teacher): ``k_p`` is multiplied by
+    #: ``1 + kp_shape phi(e / e_scale)`` and ``k_d`` by ``1 + kd_shape phi(ė / e_dot_scale)``,
+    #: ``phi(z) = z² / (1 + z²)`` (0 at rest, 1 for large inputs: the gains at rest are
+    #: ``k_p``, ``k_d``, what the linear model sees); found by the closed-loop tuner
+    kp_shape: float = 0.0
+    kd_shape: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -255,9 +261,28 @@ class LawBank:
                                self.rotation(x[4:])])
 
 
-def teacher_output(spec_gains: np.ndarray, out_max: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """The teacher's saturated PID, batched: ``x`` (..., 3) -> ``A tanh(k . x / A)``."""
-    return out_max * np.tanh(np.sum(spec_gains * x, axis=-1) / out_max)
+def teacher_output(spec_gains: np.ndarray, out_max: np.ndarray, x: np.ndarray,
+                   shapes: np.ndarray | None = None, scales: np.ndarray | None = None
+                   ) -> np.ndarray:
+    """The teacher's saturated PID, batched: ``x`` (..., 3) -> ``A tanh(k . x / A)``; with
+    ``shapes`` (..., 2: kp_shape, kd_shape) and ``scales`` (..., 2: e_scale, e_dot_scale) the
+    gains on e and ė are error-dependent (``LoopSpec.kp_shape``)."""
+    if shapes is None:
+        return out_max * np.tanh(np.sum(spec_gains * x, axis=-1) / out_max)
+    z_e = x[..., 0] / scales[..., 0]
+    z_d = x[..., 1] / scales[..., 1]
+    ge = 1.0 + shapes[..., 0] * z_e**2 / (1.0 + z_e**2)
+    gd = 1.0 + shapes[..., 1] * z_d**2 / (1.0 + z_d**2)
+    f = spec_gains[..., 0] * ge * x[..., 0] + spec_gains[..., 1] * gd * x[..., 1] \
+        + spec_gains[..., 2] * x[..., 2]
+    return out_max * np.tanh(f / out_max)
+
+
+def loop_law_output(spec: LoopSpec, x: np.ndarray) -> np.ndarray:
+    """One loop's law (``teacher_output`` with its shapes), ``x`` (..., 3) -> (...)."""
+    return teacher_output(np.array([spec.kp, spec.kd, spec.ki]), np.array(spec.out_max), x,
+                          np.array([spec.kp_shape, spec.kd_shape]),
+                          np.array([spec.e_scale, spec.e_dot_scale]))
 
 
 class TeacherLaws(LawBank):
@@ -270,9 +295,17 @@ class TeacherLaws(LawBank):
                       for n in LOOPS])
         a = np.array([config.loops[n].out_max for n in LOOPS])
         self.gains, self.out_max = g, a
+        self.shapes = np.array([[config.loops[n].kp_shape, config.loops[n].kd_shape]
+                                for n in LOOPS])
+        self.scales = np.array([[config.loops[n].e_scale, config.loops[n].e_dot_scale]
+                                for n in LOOPS])
+        self._shaped = bool(np.any(self.shapes != 0))
 
     def _eval(self, sl: slice, x):
-        return teacher_output(self.gains[sl], self.out_max[sl], x)
+        if not self._shaped:
+            return teacher_output(self.gains[sl], self.out_max[sl], x)
+        return teacher_output(self.gains[sl], self.out_max[sl], x, self.shapes[sl],
+                              self.scales[sl])
 
     def position(self, x):
         return self._eval(slice(0, 3), x)

@@ -41,7 +41,7 @@ from fnn.hierarchy import (
     HierarchyConfig,
     LoopSpec,
     load_config,
-    teacher_output,
+    loop_law_output,
 )
 from fnn.loops import ATTITUDE_LOOPS, GROUPS, LOOPS, ONBOARD_GROUP, ONBOARD_LOOPS
 
@@ -156,8 +156,7 @@ def _spec(cfg: HierarchyConfig, name: str) -> LoopSpec:
 
 
 def _targets(cfg: HierarchyConfig, name: str, x: np.ndarray) -> np.ndarray:
-    s = _spec(cfg, name)
-    return teacher_output(np.array([s.kp, s.kd, s.ki]), np.array(s.out_max), x)
+    return loop_law_output(_spec(cfg, name), x)
 
 
 # ---- training ------------------------------------------------------------------------------------

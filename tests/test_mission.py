@@ -167,9 +167,11 @@ def test_that_every_shipped_wind_builds_in_the_plant():
 
     for name in list_missions():
         m = load_mission(name)
-        wind = wind_from_config(m.wind_config(), np.random.default_rng(0))
-        before = wind.velocity_ned_mps(0.0)
-        assert np.allclose(before, 0.0, atol=0.51)      # calm (gusts aside) until the event
+        cfg = m.wind_config()
+        wind_from_config(cfg, np.random.default_rng(0))  # gusts and all
+        steady = wind_from_config({k: v for k, v in cfg.items() if k != "gust"},
+                                  np.random.default_rng(0))
+        assert np.allclose(steady.velocity_ned_mps(0.0), 0.0)   # calm until the event
 
 
 def test_that_the_gusty_headwind_gusts_between_half_and_one_and_a_half():
