@@ -54,6 +54,8 @@ from fnn.mixer import (
 log = logging.getLogger(__name__)
 
 DEFAULT_PID_CONFIG = config_path("controllers", "pid.yaml")
+#: ``pid-tuned``: the same cascade, gains found by the closed-loop tuner (``gcs train``)
+DEFAULT_TUNED_PID_CONFIG = config_path("controllers", "pid-tuned.yaml")
 
 
 class PidConfigError(BadInput):

@@ -34,7 +34,8 @@ def _telemetry(enabled: bool, clock_realtime: bool, zenoh_config, zenoh_connect,
 
 def fly_command(
     mission: str = typer.Argument(..., help="a mission file or a name in configs/missions/"),
-    controller: str = typer.Option("pid", "--controller", help="pid, fnn or fnn-static"),
+    controller: str = typer.Option("pid", "--controller",
+                                   help="pid, pid-tuned, teacher, fnn or fnn-static"),
     mode: str = typer.Option("offboard-motors", "--mode",
                              help="offboard-motors or offboard-attitude"),
     plant: str = typer.Option("full", "--plant", help="full or thesis"),
@@ -58,6 +59,11 @@ def fly_command(
     compensated: bool = typer.Option(False, "--compensated",
                                      help="full plant: thrust corrected by the chapter 6 network"),
     controller_file: Path | None = typer.Option(None, "--controller-file"),
+    mass_scale: float = typer.Option(1.0, "--mass-scale",
+                                     help="the plant's mass x this (the controller is not told)"),
+    motor_factor: str | None = typer.Option(None, "--motor-factor",
+                                            help="a,b,c,d: the plant's four motors' thrust "
+                                                 "factors (the controller is not told)"),
     save_adapted: Path | None = typer.Option(None, "--save-adapted"),
     zenoh: bool = typer.Option(True, "--zenoh/--no-zenoh", help="publish telemetry on zenoh"),
     zenoh_config: Path | None = typer.Option(None, "--zenoh-config"),
@@ -85,6 +91,7 @@ def fly_command(
         return
     if controller_file is not None and not controller_file.is_file():
         raise BadInputError(f"--controller-file: no such file {controller_file}")
+    factors = parse_motor_factor(motor_factor)
     if connect is not None and not lockstep:
         pass  # --connect is always real time
     telemetry = _telemetry(zenoh, not lockstep or connect is not None, zenoh_config,
@@ -109,8 +116,9 @@ def fly_command(
             mission=mission, controller=controller, mode=mode, plant=plant, link=link,
             lockstep=lockstep and connect is None, seed=seed, connect=connect, out_dir=out,
             predict=predict, latency_ms=latency_ms, sensor_noise=sensor_noise,
-            compensated=compensated, onboard=onboard,
-            controller_file=controller_file, save_adapted=save_adapted, telemetry=telemetry,
+            compensated=compensated, onboard=onboard, mass_scale=mass_scale,
+            motor_thrust_factor=factors, controller_file=controller_file,
+            save_adapted=save_adapted, telemetry=telemetry,
             on_tick=on_tick,
         )
         result = fly(opts)
@@ -138,6 +146,20 @@ def fly_command(
         c.print(f"  {key:22s} {v:.4f}" if isinstance(v, float) else f"  {key:22s} {v}")
     if result.out_dir is not None:
         c.print(f"  records in {result.out_dir}")
+
+
+def parse_motor_factor(text: str | None) -> tuple[float, float, float, float]:
+    """``--motor-factor a,b,c,d`` -> four thrust factors in (0, 2]; one-line error if not."""
+    if text is None:
+        return (1.0, 1.0, 1.0, 1.0)
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        vals = ()
+    if len(vals) != 4 or not all(0.0 < v <= 2.0 for v in vals):
+        raise BadInputError(f"--motor-factor: expected four factors in (0, 2] as a,b,c,d, got "
+                            f"{text!r}")
+    return vals  # type: ignore[return-value]
 
 
 def _json_default(o):

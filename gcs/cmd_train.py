@@ -1,4 +1,6 @@
-"""``gcs train``: train the fuzzy-neural controller from scratch (``fnn.train``)."""
+"""``gcs train``: closed-loop tuning of ``pid-tuned`` and the fuzzy-neural controller on the
+training scenarios (``gcs.tune``, the default), or ``--imitation``: the networks imitate the
+teacher (``fnn.train``)."""
 
 from __future__ import annotations
 
@@ -16,9 +18,21 @@ def train(
     samples: int | None = typer.Option(None, "--samples", min=100,
                                        help="plant states per set (indoor and outdoor)"),
     quiet: bool = typer.Option(False, "--quiet"),
+    quick: bool = typer.Option(False, "--quick", help="a tiny budget (tests, <= 3 min)"),
+    imitation: bool = typer.Option(False, "--imitation",
+                                   help="only imitate the teacher (the networks' start)"),
+    controllers: str = typer.Option("pid-tuned,fnn", "--controllers",
+                                    help="what to tune in closed loop: pid-tuned, fnn"),
+    scenarios: Path | None = typer.Option(None, "--scenarios",
+                                          help="scenario distribution (default "
+                                               "configs/train/scenarios.yaml)"),
 ) -> None:
-    """Train the seven sub-controllers (and the three on-board attitude networks); writes
-    controller.npz, learning curves, report.json."""
+    """Tune pid-tuned and the fuzzy-neural controller in closed loop on the training scenarios
+    (same optimiser, budget, scenarios and margin constraint); writes pid-tuned.yaml,
+    controller.npz, learning curves and reports.  --imitation: the old teacher imitation."""
+    if not imitation:
+        _closed_loop(out, seed, quick, quiet, controllers, scenarios)
+        return
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from fnn.hierarchy import load_config
@@ -45,3 +59,43 @@ def train(
         for name, d in r["loops"].items():
             print(f"  {name:14s} samples {d['samples']:6d}  rules {d['rules']:3d}  "
                   f"best epoch {d['best_epoch']:3d}  validation mse {d['mse']['validation']:.3g}")
+
+
+def _closed_loop(out: Path, seed: int, quick: bool, quiet: bool, controllers: str,
+                 scenarios: Path | None) -> None:
+    from dataclasses import replace
+
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from fnn.scenarios import load_scenario_spec
+    from gcs.errors import BadInputError
+    from gcs.tune import CONTROLLERS, FULL, QUICK, tune, write_outputs
+
+    kinds = [k.strip() for k in controllers.split(",") if k.strip()]
+    bad = [k for k in kinds if k not in CONTROLLERS]
+    if bad or not kinds:
+        raise BadInputError(f"--controllers: unknown {bad[0] if bad else '(none)'!r}; choose "
+                            f"{', '.join(CONTROLLERS)}")
+    spec = load_scenario_spec(scenarios)
+    if seed != 0:
+        spec = replace(spec, seed=seed)
+    budget = QUICK if quick else FULL
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/"
+                  "{task.total}"), TimeElapsedColumn(), disable=quiet) as bar:
+        tasks = {k: bar.add_task(f"{k}: tuning", total=budget.generations) for k in kinds}
+
+        def progress(kind, g, n, rec):
+            bar.update(tasks[kind], completed=g,
+                       description=f"{kind}: cost {rec['mean_cost']:.4f} "
+                                   f"({rec['rollouts']} roll-outs)")
+
+        results = [tune(k, budget, spec, progress) for k in kinds]
+    for r in results:
+        held = r["held_out_cost"]
+        write_outputs(r, out)
+        if not quiet:
+            print(f"{r['controller']}: {r['rollouts']} roll-outs in {r['seconds']:.0f} s; "
+                  f"min ground-loop phase margin {r['margin_deg']:.1f} deg at 40 ms; "
+                  f"held-out cost {held['start']:.4f} -> {held['tuned']:.4f}")
+    if not quiet:
+        print(f"wrote {out}")

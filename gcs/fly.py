@@ -75,6 +75,9 @@ class FlyOptions:
     #: the vehicle's on-board loops: "pid", "fnn" (FnnOnboard), or "auto": the fuzzy-neural
     #: attitude loop when the ground flies fnn / fnn-static, else the cascaded PID
     onboard: str = "auto"
+    #: build the ground controller instead of ``make_controller`` (the tuner's candidates):
+    #: ``factory(model, nominal_params, mode) -> Controller``
+    controller_factory: Callable | None = None
 
 
 @dataclass
@@ -92,6 +95,10 @@ def _validate(opts: FlyOptions) -> None:
             f"--plant: unknown plant {opts.plant!r}; choose one of {', '.join(MODEL_NAMES)}")
     if not (0.1 <= opts.mass_scale <= 10):
         raise BadInputError(f"mass_scale must be within 0.1..10, got {opts.mass_scale}")
+    if len(opts.motor_thrust_factor) != 4 or not all(
+            0.0 < f <= 2.0 for f in opts.motor_thrust_factor):
+        raise BadInputError("motor_thrust_factor must be four factors in (0, 2], got "
+                            f"{opts.motor_thrust_factor}")
     if opts.onboard not in ONBOARD:
         raise BadInputError(f"--onboard: unknown on-board controller {opts.onboard!r}; choose "
                             f"{' or '.join(ONBOARD)}")
@@ -102,8 +109,17 @@ def _validate(opts: FlyOptions) -> None:
         raise BadInputError(f"latency_ms must be within 0..5000, got {opts.latency_ms}")
 
 
+def nominal_vehicle_for(mission: Mission, opts: FlyOptions) -> VehicleParams:
+    """What the ground station and its controller know of the vehicle: the mission's vehicle
+    file as it is (nominal mass, every motor nominal; the chapter 6 correction when flown).
+    A scaled mass or a weak motor belongs to the plant alone (``vehicle_for``)."""
+    params = load_vehicle(mission.vehicle_path()).replace(ground_down_m=mission.ground_down_m)
+    return compensate(params) if opts.compensated else params
+
+
 def vehicle_for(mission: Mission, opts: FlyOptions) -> VehicleParams:
-    """The mission's vehicle with the run's variations (mass, motor thrust factors)."""
+    """The plant's vehicle: the mission's with the run's variations (mass, motor thrust
+    factors), which the controllers are not told (they get ``nominal_vehicle_for``)."""
     params = load_vehicle(mission.vehicle_path())
     params = params.replace(
         mass_kg=params.mass_kg * opts.mass_scale,
@@ -157,13 +173,25 @@ def onboard_controller(name: str, model, params: VehicleParams,
                         f"{' or '.join(ONBOARD)}")
 
 
+CONTROLLERS = ("pid", "pid-tuned", "teacher", "fnn", "fnn-static")
+
+
 def make_controller(name: str, model, params: VehicleParams, mode: str,
                     controller_file: Path | None = None) -> Controller:
     """The ground controller by name (the ``core.protocols.Controller`` Protocol)."""
-    if name == "pid":
-        from fnn.pid import PidController
+    if name in ("pid", "pid-tuned"):
+        from fnn.pid import DEFAULT_TUNED_PID_CONFIG, PidController, load_pid_config
 
-        return PidController.for_model(model, params, mode)
+        config = None
+        if name == "pid-tuned":
+            config = load_pid_config(DEFAULT_TUNED_PID_CONFIG)
+        ctrl = PidController.for_model(model, params, mode, config)
+        ctrl.name = name
+        return ctrl
+    if name == "teacher":
+        from fnn.flight import make_teacher_controller
+
+        return make_teacher_controller(model, params, mode)
     if name in ("fnn", "fnn-static"):
         try:
             from fnn.flight import make_fnn_controller
@@ -172,8 +200,8 @@ def make_controller(name: str, model, params: VehicleParams, mode: str,
                                 ) from None
         return make_fnn_controller(model, params, mode, adapt=name == "fnn",
                                    weights_file=controller_file)
-    raise BadInputError(f"--controller: unknown controller {name!r}; choose pid, fnn or "
-                        "fnn-static")
+    raise BadInputError(f"--controller: unknown controller {name!r}; choose "
+                        f"{', '.join(CONTROLLERS)}")
 
 
 class MissionWind:
@@ -413,8 +441,8 @@ def fly_embedded(entries: list[tuple[int, Mission]], opts: FlyOptions,
     profile = link_for(entries[0][1], opts)
     model = make_model(opts.plant, thesis_drag=True)
     world_entries = [(sysid, mission, vehicle_for(mission, opts)) for sysid, mission in entries]
-    controllers = [make_controller(opts.controller, model, params, opts.mode,
-                                   opts.controller_file) for _, _, params in world_entries]
+    controllers = [build_controller(opts, model, nominal_vehicle_for(mission, opts))
+                   for _, mission, _ in world_entries]
     clock: Clock = SimClock() if opts.lockstep else RealTimeClock()
     world = _World(world_entries, opts, profile, clock)
     epoch = LOCKSTEP_EPOCH_S if opts.lockstep else RealTimeClock().wall_time_s()
@@ -427,6 +455,13 @@ def fly_embedded(entries: list[tuple[int, Mission]], opts: FlyOptions,
         craft.metrics = _craft_metrics(craft, opts, profile, stats)
         _write_outputs(craft, opts, profile)
     return crafts, stats
+
+
+def build_controller(opts: FlyOptions, model, nominal: VehicleParams) -> Controller:
+    """The run's ground controller on the vehicle's nominal parameters."""
+    if opts.controller_factory is not None:
+        return opts.controller_factory(model, nominal, opts.mode)
+    return make_controller(opts.controller, model, nominal, opts.mode, opts.controller_file)
 
 
 def _make_craft(index: int, sysid: int, mission: Mission, params: VehicleParams, controller,
@@ -453,7 +488,8 @@ def _make_craft(index: int, sysid: int, mission: Mission, params: VehicleParams,
         if telemetry is not None:
             telemetry.publish_mission(sysid, phase.name, leg_index=station.leg_index, t_s=t)
 
-    station = GroundStation(mission, controller, params,
+    # the station knows the nominal vehicle (``nominal_vehicle_for``), as its controller does
+    station = GroundStation(mission, controller, nominal_vehicle_for(mission, opts),
                             StationConfig(mode=opts.mode, target_system=sysid),
                             estimator=estimator, on_frame_in=on_in,
                             on_frame_out=on_in, on_message=on_message, on_phase=on_phase)

@@ -40,10 +40,10 @@ def fly_connected(mission: Mission, opts):
         _plots,
         _row,
         make_controller,
-        vehicle_for,
+        nominal_vehicle_for,
     )
 
-    params = vehicle_for(mission, opts)
+    params = nominal_vehicle_for(mission, opts)  # what the ground knows of it
     model = make_model(opts.plant, thesis_drag=True)
     controller = make_controller(opts.controller, model, params, opts.mode, opts.controller_file)
     clock = RealTimeClock()

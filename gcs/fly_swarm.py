@@ -203,7 +203,7 @@ def fly_remote(entries: list[tuple[int, Mission]], opts: FlyOptions, urls: list[
         _write_outputs,
         link_for,
         make_controller,
-        vehicle_for,
+        nominal_vehicle_for,
         vehicle_seeds,
     )
     from gcs.fly_connect import ConnectError
@@ -220,7 +220,7 @@ def fly_remote(entries: list[tuple[int, Mission]], opts: FlyOptions, urls: list[
     crafts: list[Craft] = []
     links: list[LinkEmulator] = []
     for i, (sysid, mission) in enumerate(entries):
-        params = vehicle_for(mission, opts)
+        params = nominal_vehicle_for(mission, opts)  # an external vehicle: only nominal known
         controller = make_controller(opts.controller, model, params, opts.mode,
                                      opts.controller_file)
         crafts.append(_make_craft(i, sysid, mission, params, controller, opts, profile, clock,

@@ -1,0 +1,339 @@
+"""Closed-loop tuning on the training scenarios: ``pid-tuned`` and the fuzzy-neural hierarchy
+through one harness (issue 11; the pieces are ``fnn.tuning``'s, the roll-outs ``gcs.fly.fly``).
+
+Every candidate flies real roll-outs: the full plant with the chapter 6 thrust compensation,
+the emulated link at the scenario's round trip, the ground estimator, sensor noise, the
+scenario's unknown mass and weak motor (``fnn.scenarios``), lockstep.  The cost of a roll-out:
+
+    J = cross_track_rms_m + 0.5 along_track_rms_m + altitude_rms_m
+        + 0.02 effort_v + 0.002 max_tilt_deg + 5 crashed + 1 (not completed)
+
+(``effort_v``: RMS of the tick-to-tick change of the four commanded voltages, V; a missing
+figure counts 1 m).  A candidate's cost is the mean over the generation's scenarios, drawn from
+the pool by the generation number (the same draws for every controller and candidate: common
+random numbers).  A candidate whose linear model breaks the margin constraint is not flown.
+Held-out check: the start and the result fly ``held_out`` scenarios drawn from another seed of
+the same distribution (not the evaluation missions).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from fnn.scenarios import Scenario, ScenarioSpec, draw_scenarios, load_scenario_spec
+from fnn.tuning import (
+    INFEASIBLE_COST,
+    MIN_PHASE_MARGIN_DEG,
+    EsOptions,
+    FnnParametrisation,
+    NetworkFitter,
+    PidParametrisation,
+    dump_design,
+    es_minimise,
+    fit_networks,
+    fnn_margins,
+    min_margin,
+    pid_margins,
+)
+
+CONTROLLERS = ("pid-tuned", "fnn")
+
+
+@dataclass(frozen=True)
+class Budget:
+    """The optimiser's budget, the same for every controller."""
+
+    generations: int = 20
+    pairs: int = 4
+    batch: int = 4          # scenarios per candidate per generation
+    held_out: int = 4
+    sigma: float = 0.6
+    learning_rate: float = 0.6
+
+    def rollouts(self) -> int:
+        return self.generations * (2 * self.pairs + 1) * self.batch
+
+
+FULL = Budget()
+QUICK = Budget(generations=2, pairs=1, batch=2, held_out=2)
+
+
+def rollout_cost(metrics: dict, effort_v: float) -> float:
+    def g(k):
+        v = metrics.get(k)
+        return 1.0 if v is None or not math.isfinite(v) else float(v)
+
+    return (g("cross_track_rms_m") + 0.5 * g("along_track_rms_m") + g("altitude_rms_m")
+            + 0.02 * effort_v + 0.002 * float(metrics.get("max_tilt_deg") or 0.0)
+            + 5.0 * bool(metrics.get("crashed")) + 1.0 * (not metrics.get("completed")))
+
+
+@dataclass
+class Harness:
+    """Flies candidates on scenarios (mission files written once into a temporary folder)."""
+
+    scenarios: list[Scenario]
+    mode: str = "offboard-motors"
+    compensated: bool = True
+    _dir: tempfile.TemporaryDirectory = field(default_factory=tempfile.TemporaryDirectory)
+    rollouts: int = 0
+
+    def __post_init__(self) -> None:
+        import yaml
+
+        self.paths = {}
+        for s in self.scenarios:
+            p = Path(self._dir.name) / f"{s.name}.yaml"
+            p.write_text(yaml.safe_dump(s.mission, sort_keys=False))
+            self.paths[s.name] = p
+
+    def fly(self, scenario: Scenario, factory: Callable) -> tuple[float, dict]:
+        from gcs.fly import FlyOptions, fly
+
+        last: list = [None]
+        steps: list[float] = []
+
+        def on_tick(station, t_s):
+            cmd = station.last_command
+            if cmd is None or hasattr(cmd, "quaternion"):
+                return
+            v = np.asarray(cmd, float)
+            if last[0] is not None:
+                steps.append(float(np.sum((v - last[0]) ** 2)))
+            last[0] = v
+
+        opts = FlyOptions(mission=self.paths[scenario.name], controller="tuned",
+                          controller_factory=factory, mode=self.mode, write_records=False,
+                          seed=scenario.seed, latency_ms=scenario.latency_ms,
+                          mass_scale=scenario.mass_scale,
+                          motor_thrust_factor=scenario.motor_thrust_factor,
+                          sensor_noise=scenario.sensor_noise, compensated=self.compensated,
+                          on_tick=on_tick)
+        m = fly(opts).metrics
+        self.rollouts += 1
+        effort = math.sqrt(sum(steps) / len(steps)) if steps else 0.0
+        return rollout_cost(m, effort), m
+
+    def mean_cost(self, scenarios: list[Scenario], factory: Callable) -> float:
+        return float(np.mean([self.fly(s, factory)[0] for s in scenarios]))
+
+
+# ---- the two controllers' candidates --------------------------------------------------------
+class PidCandidates:
+    name = "pid-tuned"
+
+    def __init__(self, params) -> None:
+        from fnn.pid import load_pid_config
+
+        self.par = PidParametrisation(load_pid_config())
+        self.params = params
+
+    def build(self, u):
+        from fnn.pid import PidController
+
+        cfg = self.par.design(u)
+        margin = min_margin(pid_margins(cfg, self.params))
+
+        def factory(model, nominal, mode):
+            return PidController.for_model(model, nominal, mode, cfg)
+
+        return factory, margin, cfg
+
+    def margin(self, u) -> float:
+        return min_margin(pid_margins(self.par.design(u), self.params))
+
+
+class FnnCandidates:
+    name = "fnn"
+
+    def __init__(self, params) -> None:
+        from fnn.flight import DEFAULT_WEIGHTS, load_weights
+        from fnn.hierarchy import load_config
+
+        self.base = load_config()
+        self.par = FnnParametrisation(self.base)
+        self.params = params
+        self.fitter = NetworkFitter()
+        groups, _ = load_weights(DEFAULT_WEIGHTS)
+        self.keep = {k: v for k, v in groups.items() if k.startswith("onboard")}
+
+    def build(self, u):
+        from fnn.flight import FnnFlightController
+
+        cfg = self.par.design(u)
+        groups = fit_networks(cfg, self.fitter, self.keep)
+        margin = min_margin(fnn_margins(groups, cfg, self.params))
+
+        def factory(model, nominal, mode):
+            return FnnFlightController(groups, cfg, nominal.for_plant(model), mode, None,
+                                       "fnn-static")
+
+        return factory, margin, (cfg, groups)
+
+    def margin(self, u) -> float:
+        """The constraint's figure from the surfaces' gains at rest (what the networks'
+        Jacobians reproduce, to ~1e-3), without fitting networks."""
+        from fnn.linear import fnn_loop_open_responses
+        from fnn.pid import _margins
+
+        cfg = self.par.design(u)
+        gains = {n: np.array([s.kp, s.kd, s.ki]) for n, s in cfg.loops.items()}
+        gains.update({f"onboard_{n}": np.array([s.kp, s.kd, s.ki])
+                      for n, s in cfg.onboard_loops.items()})
+        return min_margin({str(m): {k: _margins(v).phase_margin_deg for k, v in
+                                    fnn_loop_open_responses(m, gains, cfg, self.params,
+                                                            0.040).items()}
+                           for m in ("offboard-motors", "offboard-attitude")})
+
+
+def restore_feasibility(cands, margin_deg: float = MIN_PHASE_MARGIN_DEG + 1.0,
+                        max_generations: int = 200) -> np.ndarray:
+    """The nearest start meeting the margin constraint (no flights: the linear model only):
+    a greedy random search on ``max(0, margin_deg - min margin) + 0.2 |u|²``; 0 when the
+    design already meets it (the shipped PID).  The shipped teacher does not (attitude loop
+    ~20 deg at 40 ms)."""
+    def shortfall(u):
+        return max(0.0, margin_deg - cands.margin(u))
+
+    if shortfall(np.zeros(cands.par.dim)) == 0.0:
+        return np.zeros(cands.par.dim)
+    u = np.zeros(cands.par.dim)
+    rng = np.random.default_rng(0)
+    for _ in range(max_generations):
+        eps = rng.standard_normal((8, cands.par.dim)) * 0.15
+        trial = [u] + [u + e for e in eps] + [u - e for e in eps]
+        costs = [shortfall(t) + 0.2 * float(t @ t) for t in trial]
+        u = trial[int(np.argmin(costs))]
+        if shortfall(u) == 0.0:
+            break
+    return u
+
+
+def tune(kind: str, budget: Budget, spec: ScenarioSpec | None = None,
+         progress: Callable[[str, int, int, dict], None] | None = None) -> dict:
+    """Tune ``kind`` (``pid-tuned`` or ``fnn``) on the scenario pool; returns the result
+    (design, margins, learning curve, held-out costs)."""
+    from core.vehicle import load_vehicle
+
+    spec = spec if spec is not None else load_scenario_spec()
+    pool = draw_scenarios(spec, np.random.default_rng(spec.seed))
+    held = draw_scenarios(spec, np.random.default_rng([spec.seed, 1000]), budget.held_out,
+                          prefix="heldout")
+    harness = Harness(pool + held)
+    params = load_vehicle()
+    cands = PidCandidates(params) if kind == "pid-tuned" else FnnCandidates(params)
+    t0 = time.perf_counter()
+
+    def batch_for(generation: int) -> list[Scenario]:
+        rng = np.random.default_rng([spec.seed, 7, generation])
+        idx = rng.choice(len(pool), size=min(budget.batch, len(pool)), replace=False)
+        return [pool[i] for i in idx]
+
+    def evaluate(us, generation):
+        batch = batch_for(generation)
+        costs = []
+        for u in us:
+            factory, margin, _ = cands.build(u)
+            if margin < MIN_PHASE_MARGIN_DEG:
+                costs.append(INFEASIBLE_COST + (MIN_PHASE_MARGIN_DEG - margin))
+            else:
+                costs.append(harness.mean_cost(batch, factory))
+        return costs
+
+    def on_gen(g, rec):
+        rec["rollouts"] = harness.rollouts
+        rec["seconds"] = round(time.perf_counter() - t0, 1)
+        if progress is not None:
+            progress(kind, g + 1, budget.generations, rec)
+
+    start = restore_feasibility(cands)
+    if progress is not None:
+        progress(kind, 0, budget.generations, {"mean_cost": float("nan"), "rollouts": 0})
+
+    def shifted(us, generation):
+        return evaluate([u + start for u in us], generation)
+
+    es = es_minimise(shifted, cands.par.dim,
+                     EsOptions(generations=budget.generations, pairs=budget.pairs,
+                               sigma=budget.sigma, learning_rate=budget.learning_rate,
+                               seed=spec.seed), on_gen)
+    es.mean = es.mean + start
+    u0 = np.zeros(cands.par.dim)
+    f0, m0, d0 = cands.build(u0)
+    f1, m1, d1 = cands.build(es.mean)
+    held_start = harness.mean_cost(held, f0)
+    held_end = harness.mean_cost(held, f1)
+    margins = (pid_margins(d1, params) if kind == "pid-tuned"
+               else fnn_margins(d1[1], d1[0], params))
+    return {"controller": kind, "budget": budget.__dict__, "rollouts": harness.rollouts,
+            "seconds": round(time.perf_counter() - t0, 1), "history": es.history,
+            "start_margin_deg": m0, "margin_deg": m1, "margins_deg": margins,
+            "feasible": m1 >= MIN_PHASE_MARGIN_DEG,
+            "held_out_cost": {"start": held_start, "tuned": held_end},
+            "design": dump_design(cands.par, es.mean), "u": es.mean.tolist(),
+            "feasible_start_u": start.tolist(),
+            "scenario_seed": spec.seed, "_design": d1}
+
+
+def write_outputs(result: dict, out: Path) -> dict[str, Path]:
+    """``pid-tuned.yaml`` (a PID gains file) or ``controller.npz`` (+ ``surfaces.json``), the
+    learning curve (JSON + PNG) and ``report_<controller>.json``."""
+    import dataclasses
+
+    import yaml
+
+    out.mkdir(parents=True, exist_ok=True)
+    kind = result["controller"]
+    design = result.pop("_design")
+    paths: dict[str, Path] = {}
+    if kind == "pid-tuned":
+        p = out / "pid-tuned.yaml"
+        head = ("# pid-tuned: the PID cascade's gains found by `gcs train` (gcs/tune.py: the "
+                "ES over the\n# training scenarios of configs/train/scenarios.yaml, "
+                f"seed {result['scenario_seed']}, the same budget and margin\n# constraint as "
+                "the fuzzy-neural controller). Regenerate with `gcs train`.\n")
+        p.write_text(head + yaml.safe_dump(dataclasses.asdict(design), sort_keys=False))
+        paths["config"] = p
+    else:
+        from fnn.train import save_weights
+
+        cfg, groups = design
+        paths["weights"] = save_weights(groups, out / "controller.npz")
+        (out / "surfaces.json").write_text(json.dumps(
+            {n: dataclasses.asdict(s) for n, s in cfg.loops.items()}, indent=1))
+        paths["surfaces"] = out / "surfaces.json"
+    name = kind.replace("-", "_")
+    (out / f"curve_{name}.json").write_text(json.dumps(result["history"], indent=1))
+    _plot_curve(result["history"], out / f"curve_{name}.png", kind)
+    (out / f"report_{name}.json").write_text(json.dumps(result, indent=1, default=str))
+    paths["report"] = out / f"report_{name}.json"
+    return paths
+
+
+def _plot_curve(history: list[dict], path: Path, title: str) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(5, 3.2))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    g = [h["generation"] for h in history]
+    ax.semilogy(g, [h["mean_cost"] for h in history], "o-", label="mean (its batch)")
+    ax.semilogy(g, [h["best_cost"] for h in history], "s--", label="best candidate")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("cost")
+    ax.set_title(f"closed-loop tuning: {title}")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+__all__ = ["FULL", "QUICK", "Budget", "Harness", "rollout_cost", "tune", "write_outputs"]
