@@ -147,6 +147,18 @@ def make_fnn_controller(model, params: VehicleParams,
     return ctrl
 
 
+def shipped_surfaces(weights_file: str | Path | None = None,
+                     config: HierarchyConfig | None = None) -> HierarchyConfig:
+    """The laws a weights file's ground networks realise: the closed-loop-tuned surfaces it
+    keeps (``fnn.tuning.SURFACE_KEY``), else (an imitation file) the config's teacher."""
+    from fnn.tuning import surfaces_from_file
+
+    cfg = config if config is not None else load_config()
+    path = weights_file if weights_file is not None else DEFAULT_WEIGHTS
+    got = surfaces_from_file(path, cfg)
+    return cfg if got is None else got
+
+
 def make_teacher_controller(model, params: VehicleParams,
                             mode: ControlMode | str = ControlMode.OFFBOARD_MOTORS,
                             config: HierarchyConfig | None = None) -> FnnHierarchy:
@@ -210,4 +222,4 @@ class FnnOnboard:
 
 __all__ = ["DEFAULT_WEIGHTS", "FnnFlightController", "FnnOnboard", "WeightsFileError",
            "default_weights_available", "load_weights", "make_fnn_controller",
-           "make_teacher_controller"]
+           "make_teacher_controller", "shipped_surfaces"]

@@ -48,6 +48,9 @@ NOMINAL_ROUND_TRIP_S = 0.040
 INFEASIBLE_COST = 100.0
 #: terms per input of the controller networks (the thesis's BN ... BP)
 N_MFS = 7
+#: a closed-loop-trained weights file keeps the surfaces its networks realise: (7 loops, 6)
+SURFACE_KEY = "tuned__surfaces"
+SURFACE_FIELDS = ("kp", "kd", "ki", "out_max", "kp_shape", "kd_shape")
 
 
 @dataclass(frozen=True)
@@ -346,7 +349,21 @@ def asdict_loops(cfg: HierarchyConfig) -> dict:
     return {n: dataclasses.asdict(s) for n, s in cfg.loops.items()}
 
 
-__all__ = ["EsOptions", "EsResult", "FnnParametrisation", "INFEASIBLE_COST",
+def surfaces_from_file(path, base: HierarchyConfig) -> HierarchyConfig | None:
+    """The surfaces a closed-loop-trained weights file's networks realise (``base`` with the
+    tuned numbers); None for a file without them (imitation)."""
+    with np.load(path, allow_pickle=False) as data:
+        if SURFACE_KEY not in data.files:
+            return None
+        surf = np.asarray(data[SURFACE_KEY], float)
+    loops = {n: replace(base.loops[n], **dict(zip(SURFACE_FIELDS, map(float, surf[i]),
+                                                 strict=True)))
+             for i, n in enumerate(LOOPS)}
+    return replace(base, loops=loops)
+
+
+__all__ = ["SURFACE_FIELDS", "SURFACE_KEY", "surfaces_from_file", "EsOptions", "EsResult",
+           "FnnParametrisation", "INFEASIBLE_COST",
            "MIN_PHASE_MARGIN_DEG", "NOMINAL_ROUND_TRIP_S", "NetworkFitter", "Param",
            "Parametrisation", "PidParametrisation", "asdict_loops", "centred_ranks",
            "dump_design", "es_minimise", "fit_networks", "fnn_margins", "min_margin",

@@ -196,15 +196,54 @@ def write_results(results: dict, path: Path, command: str) -> None:
 
 def eval_command(
     out: Path = typer.Option(Path("docs/RESULTS.md"), "--out", help="results file (markdown)"),
-    quick: bool = typer.Option(False, "--quick", help="chapter 8 crosswinds and no-wind only"),
+    quick: bool = typer.Option(False, "--quick", help="one seed, offboard-motors, the "
+                               "chapter 8 crosswinds and no-wind, no sweeps"),
+    seeds: int = typer.Option(5, "--seeds", min=1, help="run seeds per flight (0..N-1)"),
+    workers: int = typer.Option(1, "--workers", min=1, help="flights in parallel processes"),
+    modes: str = typer.Option("offboard-motors,offboard-attitude", "--modes"),
+    legacy: bool = typer.Option(False, "--legacy",
+                                help="the earlier fnn / fnn-static / pid suite instead"),
     quiet: bool = typer.Option(False, "--quiet"),
 ) -> None:
-    """Evaluate fnn / fnn-static / pid on every mission, robustness and latency cases."""
+    """The ablation (pid, pid-tuned, teacher, fnn-static, fnn; both modes; every evaluation
+    mission; seeds; margins, latency limits, robustness) -> docs/RESULTS.md."""
+    if legacy:
+        _legacy(out, quick, quiet)
+        return
+    from gcs.ablation import MODES, run_ablation, verdicts, write_results
+    from gcs.errors import BadInputError
+
+    mode_list = [m.strip() for m in modes.split(",") if m.strip()]
+    if not mode_list or any(m not in MODES for m in mode_list):
+        raise BadInputError(f"--modes: choose from {', '.join(MODES)}")
+    missions = ("thesis-no-wind", "thesis-constant-crosswind", "thesis-gusty-crosswind") \
+        if quick else None
+    n = [0]
+
+    def progress(job):
+        n[0] += 1
+        if not quiet:
+            print(f"[{n[0]}] {job}", flush=True)
+
+    res = run_ablation(seeds=1 if quick else seeds, modes=("offboard-motors",) if quick
+                       else tuple(mode_list), missions=missions, workers=workers,
+                       robustness=not quick, latency=not quick, progress=progress)
+    command = "gcs eval" + (" --quick" if quick else "") + \
+        (f" --seeds {seeds}" if seeds != 5 and not quick else "") + \
+        (f" --modes {modes}" if modes != "offboard-motors,offboard-attitude" else "")
+    write_results(res, out, command)
+    if not quiet:
+        for what, ok, detail in verdicts(res):
+            print(f"{'MET ' if ok else 'MISS'} {what}: {detail}")
+        print(f"wrote {out}")
+
+
+def _legacy(out: Path, quick: bool, quiet: bool) -> None:
     missions = ("thesis-no-wind", "thesis-constant-crosswind", "thesis-gusty-crosswind") \
         if quick else CHAPTER_8 + APPENDIX_E
     results = run_suite(missions=missions, extra=() if quick else EXTRA_CASES,
                         progress=None if quiet else (lambda s: print("flying", s, flush=True)))
-    command = "gcs eval" + (" --quick" if quick else "")
+    command = "gcs eval --legacy" + (" --quick" if quick else "")
     write_results(results, out, command)
     out.with_suffix(".fnn.json").write_text(json.dumps(results, indent=1, default=str))
     if not quiet:

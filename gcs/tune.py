@@ -55,7 +55,7 @@ class Budget:
     pairs: int = 4
     batch: int = 4          # scenarios per candidate per generation
     held_out: int = 4
-    sigma: float = 0.6
+    sigma: float = 0.4
     learning_rate: float = 0.6
 
     def rollouts(self) -> int:
@@ -194,7 +194,7 @@ class FnnCandidates:
                            for m in ("offboard-motors", "offboard-attitude")})
 
 
-def restore_feasibility(cands, margin_deg: float = MIN_PHASE_MARGIN_DEG + 1.0,
+def restore_feasibility(cands, margin_deg: float = MIN_PHASE_MARGIN_DEG + 5.0,
                         max_generations: int = 200) -> np.ndarray:
     """The nearest start meeting the margin constraint (no flights: the linear model only):
     a greedy random search on ``max(0, margin_deg - min margin) + 0.2 |u|²``; 0 when the
@@ -270,6 +270,8 @@ def tune(kind: str, budget: Budget, spec: ScenarioSpec | None = None,
     f0, m0, d0 = cands.build(u0)
     f1, m1, d1 = cands.build(es.mean)
     held_start = harness.mean_cost(held, f0)
+    fs, ms_, _ = cands.build(start)
+    held_feasible = held_start if not start.any() else harness.mean_cost(held, fs)
     held_end = harness.mean_cost(held, f1)
     margins = (pid_margins(d1, params) if kind == "pid-tuned"
                else fnn_margins(d1[1], d1[0], params))
@@ -277,7 +279,9 @@ def tune(kind: str, budget: Budget, spec: ScenarioSpec | None = None,
             "seconds": round(time.perf_counter() - t0, 1), "history": es.history,
             "start_margin_deg": m0, "margin_deg": m1, "margins_deg": margins,
             "feasible": m1 >= MIN_PHASE_MARGIN_DEG,
-            "held_out_cost": {"start": held_start, "tuned": held_end},
+            "held_out_cost": {"start": held_start, "feasible_start": held_feasible,
+                              "tuned": held_end},
+            "feasible_start_margin_deg": ms_,
             "design": dump_design(cands.par, es.mean), "u": es.mean.tolist(),
             "feasible_start_u": start.tolist(),
             "scenario_seed": spec.seed, "_design": d1}
@@ -306,7 +310,11 @@ def write_outputs(result: dict, out: Path) -> dict[str, Path]:
         from fnn.train import save_weights
 
         cfg, groups = design
-        paths["weights"] = save_weights(groups, out / "controller.npz")
+        from fnn.loops import LOOPS
+        from fnn.tuning import SURFACE_FIELDS, SURFACE_KEY
+
+        surf = np.array([[getattr(cfg.loops[n], f) for f in SURFACE_FIELDS] for n in LOOPS])
+        paths["weights"] = save_weights(groups, out / "controller.npz", {SURFACE_KEY: surf})
         (out / "surfaces.json").write_text(json.dumps(
             {n: dataclasses.asdict(s) for n, s in cfg.loops.items()}, indent=1))
         paths["surfaces"] = out / "surfaces.json"

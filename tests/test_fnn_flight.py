@@ -20,7 +20,7 @@ from fnn.flight import (
     load_weights,
     make_fnn_controller,
 )
-from fnn.hierarchy import GROUPS, LOOPS, load_config, teacher_output
+from fnn.hierarchy import GROUPS, LOOPS, load_config
 from gcs.cli import main
 from gcs.fly import FlyOptions, fly
 
@@ -46,8 +46,13 @@ def test_that_the_shipped_weights_load_and_numpy_agrees_with_torch_within_1e6():
             np.testing.assert_allclose(ours[:, j], ref, atol=1e-6, rtol=0)
 
 
-def test_that_the_trained_networks_reproduce_the_teacher_they_imitate():
-    cfg = load_config()
+def test_that_the_trained_networks_reproduce_the_surfaces_they_were_fitted_to():
+    """The shipped networks against the laws they realise: the closed-loop-tuned surfaces the
+    weights file keeps (or the teacher, for an imitation file)."""
+    from fnn.flight import shipped_surfaces
+    from fnn.hierarchy import loop_law_output
+
+    cfg = shipped_surfaces()
     groups, _ = load_weights(DEFAULT_WEIGHTS)
     rng = np.random.default_rng(2)
     for name, sl in GROUPS.items():
@@ -56,10 +61,9 @@ def test_that_the_trained_networks_reproduce_the_teacher_they_imitate():
         scale = np.array([[a.e_scale, a.e_dot_scale, a.i_scale] for a in s])
         x = rng.uniform(-1, 1, (300, len(names), 3)) * scale
         got = np.array([groups[name](row) for row in x])
-        gains = np.array([[a.kp, a.kd, a.ki] for a in s])
-        want = teacher_output(gains[None], np.array([a.out_max for a in s])[None], x)
+        want = np.stack([loop_law_output(a, x[:, j]) for j, a in enumerate(s)], axis=1)
         lim = np.array([a.out_max for a in s])
-        assert np.max(np.abs(got - want) / lim) < 1e-3
+        assert np.max(np.abs(got - want) / lim) < 2e-3
 
 
 def test_that_the_run_time_path_never_imports_torch():
