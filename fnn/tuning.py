@@ -16,7 +16,7 @@ sub-controllers' surfaces) through the *same* pieces, all here:
   numbers: every candidate of a generation flies the same scenarios), a candidate breaking the
   constraint is not flown and costs ``INFEASIBLE_COST`` plus its shortfall.
 
-The roll-outs themselves (``gcs.fly.fly`` on the scenario pool) are the caller's
+The roll-outs themselves (``gcs.flight.run.fly`` on the scenario pool) are the caller's
 (``gcs`` side); this module is numpy only.
 
 Networks of the fuzzy-neural candidates: 7 Gaussian terms per input (BN ... BP, evenly spread,
@@ -38,6 +38,7 @@ import numpy as np
 
 from core.modes import ControlMode
 from core.vehicle import VehicleParams
+from fnn.flight import SURFACE_FIELDS, SURFACE_KEY, surfaces_from_file
 from fnn.hierarchy import AnfisGroup, HierarchyConfig, LoopSpec, loop_law_output
 from fnn.loops import GROUPS, LOOPS
 
@@ -48,9 +49,7 @@ NOMINAL_ROUND_TRIP_S = 0.040
 INFEASIBLE_COST = 100.0
 #: terms per input of the controller networks (the thesis's BN ... BP)
 N_MFS = 7
-#: a closed-loop-trained weights file keeps the surfaces its networks realise: (7 loops, 6)
-SURFACE_KEY = "tuned__surfaces"
-SURFACE_FIELDS = ("kp", "kd", "ki", "out_max", "kp_shape", "kd_shape")
+
 
 
 @dataclass(frozen=True)
@@ -347,19 +346,6 @@ def dump_design(par: Parametrisation, u: np.ndarray) -> dict:
 
 def asdict_loops(cfg: HierarchyConfig) -> dict:
     return {n: dataclasses.asdict(s) for n, s in cfg.loops.items()}
-
-
-def surfaces_from_file(path, base: HierarchyConfig) -> HierarchyConfig | None:
-    """The surfaces a closed-loop-trained weights file's networks realise (``base`` with the
-    tuned numbers); None for a file without them (imitation)."""
-    with np.load(path, allow_pickle=False) as data:
-        if SURFACE_KEY not in data.files:
-            return None
-        surf = np.asarray(data[SURFACE_KEY], float)
-    loops = {n: replace(base.loops[n], **dict(zip(SURFACE_FIELDS, map(float, surf[i]),
-                                                 strict=True)))
-             for i, n in enumerate(LOOPS)}
-    return replace(base, loops=loops)
 
 
 __all__ = ["SURFACE_FIELDS", "SURFACE_KEY", "surfaces_from_file", "EsOptions", "EsResult",

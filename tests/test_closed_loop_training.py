@@ -30,12 +30,13 @@ from fnn.tuning import (
     min_margin,
     pid_margins,
 )
-from gcs.fly import FlyOptions, fly
+from gcs.flight.options import FlyOptions
+from gcs.flight.run import fly
 
 
 # ---- scenarios ---------------------------------------------------------------------------------
 def test_that_the_scenario_pool_is_fixed_by_its_seed_and_validates_as_missions():
-    from gcs.mission import mission_from_data
+    from gcs.ground.mission import mission_from_data
 
     spec = load_scenario_spec()
     a, b = training_scenarios(spec), training_scenarios(spec)
@@ -55,7 +56,7 @@ def test_that_the_scenario_pool_is_fixed_by_its_seed_and_validates_as_missions()
 
 
 def test_that_the_shipped_test_missions_are_the_test_seeds_draws_and_not_the_training_pool():
-    from gcs.mission import load_mission, mission_from_data
+    from gcs.ground.mission import load_mission, mission_from_data
 
     spec = load_scenario_spec()
     assert spec.test_seed != spec.seed
@@ -101,7 +102,7 @@ def test_that_a_controller_does_not_change_with_mass_scale(controller):
     """The first 50 commands of a hover with and without --mass-scale: the controllers get the
     same nominal vehicle, and fed the mass-scaled flight's estimates a controller of the
     nominal flight answers with exactly the mass-scaled flight's commands."""
-    from gcs.fly import make_controller
+    from gcs.flight.compose import make_controller
 
     made: dict = {}
 
@@ -171,7 +172,7 @@ def test_that_the_shipped_pid_tuned_meets_the_margin_constraint():
 
 def test_that_the_shipped_fnn_meets_the_margin_constraint_and_the_teacher_does_not():
     from fnn.flight import DEFAULT_WEIGHTS, load_weights
-    from gcs.ablation import controller_margins
+    from gcs.studies.ablation import controller_margins
 
     groups, _ = load_weights(DEFAULT_WEIGHTS)
     assert min_margin(fnn_margins(groups, load_config(), load_vehicle())) \
@@ -252,7 +253,7 @@ def test_that_centred_ranks_are_centred_and_ordered():
 def test_that_quick_training_lowers_the_cost_on_held_out_scenarios():
     """``gcs train --quick``'s budget, seed 0: the tuned design's mean cost over held-out
     scenarios (another seed of the distribution) is below its feasible start's."""
-    from gcs.tune import QUICK, tune
+    from gcs.studies.tune import QUICK, tune
 
     r = tune("pid-tuned", QUICK)
     held = r["held_out_cost"]
@@ -262,9 +263,8 @@ def test_that_quick_training_lowers_the_cost_on_held_out_scenarios():
 
 
 def test_that_the_surfaces_file_round_trips(tmp_path):
-    from fnn.flight import load_weights
+    from fnn.flight import SURFACE_FIELDS, SURFACE_KEY, load_weights, surfaces_from_file
     from fnn.train import save_weights
-    from fnn.tuning import SURFACE_FIELDS, SURFACE_KEY, surfaces_from_file
 
     cfg = load_config()
     groups = fit_networks(cfg, NetworkFitter(n_samples=400))

@@ -102,7 +102,7 @@ def test_that_two_vehicles_with_one_seed_report_the_same_noise_and_other_seeds_d
     for v in (a, b):
         v.advance(0.5)
     np.testing.assert_array_equal(a.imu_reading.gyro_frd_rad_s, b.imu_reading.gyro_frd_rad_s)
-    from sitl_plant.params import load_vehicle
+    from core.vehicle import load_vehicle
     from sitl_plant.vehicle import Vehicle
 
     c = Vehicle(load_vehicle(), None, rng=np.random.default_rng(2))
