@@ -27,7 +27,20 @@ import numpy as np
 
 from gcs.studies.eval_fnn import APPENDIX_E, CHAPTER_8
 
-CONTROLLERS = ("pid", "pid-tuned", "teacher", "fnn-static", "fnn")
+CONTROLLERS = ("pid", "pid-tuned", "teacher", "fnn-static", "fnn", "fnn-cl-static", "fnn-cl")
+#: the closed-loop-trained networks (``gcs train``), flown from their weights file: not the
+#: shipped default (docs/RESULTS.md says why)
+CLOSED_LOOP_WEIGHTS = "closed_loop_controller.npz"
+#: a row of the ablation -> (``--controller``, FlyOptions overrides)
+
+
+def controller_options(label: str) -> tuple[str, dict]:
+    if label.startswith("fnn-cl"):
+        from core.resources import config_path
+
+        return label.replace("-cl", ""), {"controller_file": config_path("fnn",
+                                                                          CLOSED_LOOP_WEIGHTS)}
+    return label, {}
 MODES = ("offboard-motors", "offboard-attitude")
 BASELINE = "pid-tuned"
 KEEP = ("completed", "crashed", "cross_track_rms_m", "along_track_rms_m", "altitude_rms_m",
@@ -78,11 +91,12 @@ def _gusty_mission(directory: Path) -> Path:
 
 
 def _fly(job: tuple) -> tuple[tuple, dict]:
-    mission, controller, mode, seed, overrides = job
+    mission, label, mode, seed, overrides = job
     from gcs.flight.options import FlyOptions
     from gcs.flight.run import fly
 
-    kw = dict(overrides)
+    controller, kw = controller_options(label)
+    kw.update(dict(overrides))
     m = fly(FlyOptions(mission=mission, controller=controller, mode=mode, seed=seed,
                        write_records=False, **kw)).metrics
     return job, {k: m.get(k) for k in KEEP}
@@ -137,6 +151,11 @@ def controller_margins() -> dict[str, dict[str, dict[str, float]]]:
                       for m in MODES}
     groups, _ = load_weights(DEFAULT_WEIGHTS)
     out["fnn-static"] = out["fnn"] = fnn_margins(groups, cfg, params)
+    from core.resources import config_path
+
+    cl = config_path("fnn", CLOSED_LOOP_WEIGHTS)
+    if cl.is_file():
+        out["fnn-cl-static"] = out["fnn-cl"] = fnn_margins(load_weights(cl)[0], cfg, params)
     return out
 
 
@@ -211,34 +230,41 @@ def tracking(r: dict) -> float | None:
 
 
 def verdicts(res: dict) -> list[tuple[str, bool, str]]:
+    """The issue's targets, for the shipped networks (``fnn``) and the closed-loop-trained
+    ones (``fnn-cl``), each (what, met, measured)."""
     out = []
     windy_m = res["windy"]
     cs = res["controllers"]
-    for mode in res["modes"]:
-        if "fnn" in cs and BASELINE in cs:
-            f, _ = mean_ci(_values(res, mode, windy_m, "fnn", "cross_track_rms_m"))
-            p, _ = mean_ci(_values(res, mode, windy_m, BASELINE, "cross_track_rms_m"))
-            out.append((f"{mode}: fnn mean cross_track_rms_m on the windy missions <= 0.8 x "
-                        f"pid-tuned", f <= 0.8 * p,
-                        f"fnn {f * 1e3:.2f} mm, pid-tuned {p * 1e3:.2f} mm, ratio {f / p:.2f}"))
     lat = res.get("latency", {})
-    if "offboard-attitude" in lat and {"fnn", BASELINE} <= set(lat["offboard-attitude"]):
-        a, b = (lat["offboard-attitude"][c]["limit_ms"] for c in ("fnn", BASELINE))
-        out.append(("offboard-attitude: fnn latency limit >= pid-tuned's",
-                    a is not None and (b is None or a >= b), f"fnn {a} ms, pid-tuned {b} ms"))
-    if "offboard-motors" in lat and "fnn" in lat["offboard-motors"]:
-        a = lat["offboard-motors"]["fnn"]["limit_ms"]
-        out.append(("offboard-motors: fnn latency limit >= 75 ms", a is not None and a >= 75,
-                    f"fnn {a} ms"))
     rob = res.get("robustness", {})
-    for case in ("unknown mass x1.3", "motor 1 at 80 %"):
-        if case in rob and {"fnn", "fnn-static"} <= set(rob[case]):
-            a, b = tracking(rob[case]["fnn"]), tracking(rob[case]["fnn-static"])
-            ok = a is not None and b is not None and a <= 0.8 * b
-            out.append((f"{case}: fnn tracking (cross_track_rms_m + altitude_rms_m) <= 0.8 x "
-                        "fnn-static", ok,
-                        f"fnn {_mm(a)}, fnn-static {_mm(b)}"
-                        + (f", ratio {a / b:.2f}" if a and b else "")))
+    for fnn, static in (("fnn", "fnn-static"), ("fnn-cl", "fnn-cl-static")):
+        if fnn not in cs:
+            continue
+        for mode in res["modes"]:
+            if BASELINE in cs:
+                f, _ = mean_ci(_values(res, mode, windy_m, fnn, "cross_track_rms_m"))
+                p, _ = mean_ci(_values(res, mode, windy_m, BASELINE, "cross_track_rms_m"))
+                out.append((f"{mode}: {fnn} mean cross_track_rms_m on the windy missions <= "
+                            "0.8 x pid-tuned", f <= 0.8 * p,
+                            f"{fnn} {f * 1e3:.2f} mm, pid-tuned {p * 1e3:.2f} mm, "
+                            f"ratio {f / p:.2f}"))
+        if "offboard-attitude" in lat and {fnn, BASELINE} <= set(lat["offboard-attitude"]):
+            a, b = (lat["offboard-attitude"][c]["limit_ms"] for c in (fnn, BASELINE))
+            out.append((f"offboard-attitude: {fnn} latency limit >= pid-tuned's",
+                        a is not None and (b is None or a >= b),
+                        f"{fnn} {a} ms, pid-tuned {b} ms"))
+        if "offboard-motors" in lat and fnn in lat["offboard-motors"]:
+            a = lat["offboard-motors"][fnn]["limit_ms"]
+            out.append((f"offboard-motors: {fnn} latency limit >= 75 ms",
+                        a is not None and a >= 75, f"{fnn} {a} ms"))
+        for case in ("unknown mass x1.3", "motor 1 at 80 %"):
+            if case in rob and {fnn, static} <= set(rob[case]):
+                a, b = tracking(rob[case][fnn]), tracking(rob[case][static])
+                ok = a is not None and b is not None and a <= 0.8 * b
+                out.append((f"{case}: {fnn} tracking (cross_track_rms_m + altitude_rms_m) <= "
+                            f"0.8 x {static}", ok,
+                            f"{fnn} {_mm(a)}, {static} {_mm(b)}"
+                            + (f", ratio {a / b:.2f}" if a and b else "")))
     crashes = []
     for mode, per_m in res["flights"].items():
         for m, per_c in per_m.items():

@@ -96,7 +96,8 @@ class Harness:
             p.write_text(yaml.safe_dump(s.mission, sort_keys=False))
             self.paths[s.name] = p
 
-    def fly(self, scenario: Scenario, factory: Callable) -> tuple[float, dict]:
+    def fly(self, scenario: Scenario, factory: Callable, label: str = "pid-tuned"
+            ) -> tuple[float, dict]:
         from gcs.flight.options import FlyOptions
         from gcs.flight.run import fly
 
@@ -112,7 +113,7 @@ class Harness:
                 steps.append(float(np.sum((v - last[0]) ** 2)))
             last[0] = v
 
-        opts = FlyOptions(mission=self.paths[scenario.name], controller="tuned",
+        opts = FlyOptions(mission=self.paths[scenario.name], controller=label,
                           controller_factory=factory, mode=self.mode, write_records=False,
                           seed=scenario.seed, latency_ms=scenario.latency_ms,
                           mass_scale=scenario.mass_scale,
@@ -124,13 +125,15 @@ class Harness:
         effort = math.sqrt(sum(steps) / len(steps)) if steps else 0.0
         return rollout_cost(m, effort), m
 
-    def mean_cost(self, scenarios: list[Scenario], factory: Callable) -> float:
-        return float(np.mean([self.fly(s, factory)[0] for s in scenarios]))
+    def mean_cost(self, scenarios: list[Scenario], factory: Callable,
+                  label: str = "pid-tuned") -> float:
+        return float(np.mean([self.fly(s, factory, label)[0] for s in scenarios]))
 
 
 # ---- the two controllers' candidates --------------------------------------------------------
 class PidCandidates:
     name = "pid-tuned"
+    label = "pid-tuned"
 
     def __init__(self, params) -> None:
         from fnn.pid import load_pid_config
@@ -155,6 +158,8 @@ class PidCandidates:
 
 class FnnCandidates:
     name = "fnn"
+    #: what the flights are labelled (the on-board loops follow it: ``--onboard auto``)
+    label = "fnn-static"
 
     def __init__(self, params) -> None:
         from fnn.flight import DEFAULT_WEIGHTS, load_weights
@@ -247,7 +252,7 @@ def tune(kind: str, budget: Budget, spec: ScenarioSpec | None = None,
             if margin < MIN_PHASE_MARGIN_DEG:
                 costs.append(INFEASIBLE_COST + (MIN_PHASE_MARGIN_DEG - margin))
             else:
-                costs.append(harness.mean_cost(batch, factory))
+                costs.append(harness.mean_cost(batch, factory, cands.label))
         return costs
 
     def on_gen(g, rec):
@@ -271,10 +276,10 @@ def tune(kind: str, budget: Budget, spec: ScenarioSpec | None = None,
     u0 = np.zeros(cands.par.dim)
     f0, m0, d0 = cands.build(u0)
     f1, m1, d1 = cands.build(es.mean)
-    held_start = harness.mean_cost(held, f0)
+    held_start = harness.mean_cost(held, f0, cands.label)
     fs, ms_, _ = cands.build(start)
-    held_feasible = held_start if not start.any() else harness.mean_cost(held, fs)
-    held_end = harness.mean_cost(held, f1)
+    held_feasible = held_start if not start.any() else harness.mean_cost(held, fs, cands.label)
+    held_end = harness.mean_cost(held, f1, cands.label)
     margins = (pid_margins(d1, params) if kind == "pid-tuned"
                else fnn_margins(d1[1], d1[0], params))
     return {"controller": kind, "budget": budget.__dict__, "rollouts": harness.rollouts,
