@@ -153,6 +153,11 @@ def verdicts(results: dict) -> list[tuple[str, bool, str]]:
 
 def results_markdown(results: dict, command: str) -> str:
     lines = ["## Fuzzy-neural controller (FNN) vs PID", "",
+             "**Superseded by the Ablation section above (issue 11)**: here `pid` is the "
+             "rule-designed cascade (phase margins ≥ 45°) against a teacher tuned on these very "
+             "missions (attitude phase margin 19.8° at 40 ms), and the robustness cases below "
+             "told the controllers the scaled mass (fixed since: controllers get the nominal "
+             "vehicle). "
              "Produced by `" + command + "` (`gcs.studies.eval_fnn.run_suite`): lockstep, "
              "full plant, "
              "sensor noise on, each mission's link (`usb-radio-20ms`), `offboard-motors`, seed 0; "
