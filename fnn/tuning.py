@@ -181,6 +181,24 @@ class FnnParametrisation(Parametrisation):
             Param(f"{'/'.join(loops)}.{f}", float(getattr(base.loops[loops[0]], f)), s, lo, hi,
                   lg) for loops, f, s, lo, hi, lg in _FNN_FIELDS)
 
+    #: a loop's gains under a bandwidth scaling by lambda: (kp, kd, ki) exponents -- the
+    #: second-order loops (position on 1/s², attitude on 1/s²) keep their damping and
+    #: integral ratio with kp x lambda², kd x lambda, ki x lambda³; the first-order ones (down,
+    #: throttle on 1/s) kp x lambda, ki x lambda²
+    BANDWIDTH_EXPONENTS = {"north/east": (2, 1, 3), "roll/pitch": (2, 1, 3), "down": (1, 0, 2),
+                           "throttle": (1, 0, 2)}
+
+    def bandwidth_scaled(self, lam: float) -> np.ndarray:
+        """The ``u`` of the start with every tuned loop's bandwidth scaled by ``lam`` (gains as
+        ``BANDWIDTH_EXPONENTS``; saturations and shapes unchanged)."""
+        u = np.zeros(self.dim)
+        for i, p in enumerate(self.params):
+            loop, f = p.name.rsplit(".", 1)
+            if f in ("kp", "kd", "ki") and p.log:
+                e = self.BANDWIDTH_EXPONENTS[loop][("kp", "kd", "ki").index(f)]
+                u[i] = e * math.log(lam) / p.step
+        return u
+
     def design(self, u: np.ndarray) -> HierarchyConfig:
         loops = dict(self.base.loops)
         for (names, f, *_), v in zip(self.fields, self.values(u).values(), strict=True):

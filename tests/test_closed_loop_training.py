@@ -280,3 +280,21 @@ def test_that_the_surfaces_file_round_trips(tmp_path):
     got = surfaces_from_file(p, cfg)
     assert got.loops["north"].kp_shape == 0.7 and got.loops["east"] == cfg.loops["east"]
     assert set(GROUPS) <= set(groups)
+
+
+def test_that_an_infeasible_start_is_restored_by_one_bandwidth_factor():
+    """The teacher breaks the constraint; the restored start is the teacher with every loop's
+    bandwidth scaled by one factor (damping and ratios kept) and meets constraint + 3 deg."""
+    from gcs.studies.tune import FnnCandidates, restore_feasibility
+
+    c = FnnCandidates(load_vehicle())
+    assert c.margin(np.zeros(c.par.dim)) < MIN_PHASE_MARGIN_DEG
+    u = restore_feasibility(c, bandwidth_margin_deg=MIN_PHASE_MARGIN_DEG + 3.0)
+    assert c.margin(u) >= MIN_PHASE_MARGIN_DEG + 3.0
+    v, base = c.par.values(u), c.base.loops
+    lam = v["roll/pitch.kd"] / base["roll"].kd
+    assert 0.3 < lam < 1.0
+    assert v["roll/pitch.kp"] == pytest.approx(base["roll"].kp * lam**2)
+    assert v["north/east.ki"] == pytest.approx(base["north"].ki * lam**3)
+    assert v["down.kp"] == pytest.approx(base["down"].kp * lam)
+    assert v["north/east.kp_shape"] == 0.0 and v["north/east.out_max"] == base["north"].out_max

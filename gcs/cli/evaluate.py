@@ -15,6 +15,8 @@ def eval_command(
     seeds: int = typer.Option(5, "--seeds", min=1, help="run seeds per flight (0..N-1)"),
     workers: int = typer.Option(1, "--workers", min=1, help="flights in parallel processes"),
     modes: str = typer.Option("offboard-motors,offboard-attitude", "--modes"),
+    latency_modes: str | None = typer.Option(None, "--latency-modes",
+                                             help="modes of the latency sweep (default: --modes)"),
     legacy: bool = typer.Option(False, "--legacy",
                                 help="the earlier fnn / fnn-static / pid suite instead"),
     quiet: bool = typer.Option(False, "--quiet"),
@@ -28,8 +30,10 @@ def eval_command(
     from gcs.studies.ablation import MODES, run_ablation, verdicts, write_results
 
     mode_list = [m.strip() for m in modes.split(",") if m.strip()]
-    if not mode_list or any(m not in MODES for m in mode_list):
-        raise BadInputError(f"--modes: choose from {', '.join(MODES)}")
+    lat_list = mode_list if latency_modes is None else \
+        [m.strip() for m in latency_modes.split(",") if m.strip()]
+    if not mode_list or any(m not in MODES for m in mode_list + lat_list):
+        raise BadInputError(f"--modes / --latency-modes: choose from {', '.join(MODES)}")
     missions = ("thesis-no-wind", "thesis-constant-crosswind", "thesis-gusty-crosswind") \
         if quick else None
     n = [0]
@@ -41,10 +45,13 @@ def eval_command(
 
     res = run_ablation(seeds=1 if quick else seeds, modes=("offboard-motors",) if quick
                        else tuple(mode_list), missions=missions, workers=workers,
-                       robustness=not quick, latency=not quick, progress=progress)
+                       robustness=not quick, latency=not quick, progress=progress,
+                       latency_modes=tuple(lat_list))
     command = "gcs eval" + (" --quick" if quick else "") + \
         (f" --seeds {seeds}" if seeds != 5 and not quick else "") + \
-        (f" --modes {modes}" if modes != "offboard-motors,offboard-attitude" else "")
+        (f" --modes {modes}" if modes != "offboard-motors,offboard-attitude" else "") + \
+        (f" --latency-modes {latency_modes}" if latency_modes else "") + \
+        (f" --workers {workers}" if workers != 1 else "")
     write_results(res, out, command)
     if not quiet:
         for what, ok, detail in verdicts(res):

@@ -161,7 +161,8 @@ def controller_margins() -> dict[str, dict[str, dict[str, float]]]:
 
 def run_ablation(seeds: int = 5, controllers=CONTROLLERS, modes=MODES, missions=None,
                  workers: int = 1, robustness: bool = True, latency: bool = True,
-                 progress: Callable[[tuple], None] | None = None) -> dict:
+                 progress: Callable[[tuple], None] | None = None,
+                 latency_modes=None) -> dict:
     missions = list(missions) if missions is not None else evaluation_missions()
     with tempfile.TemporaryDirectory() as tmp:
         gusty = str(_gusty_mission(Path(tmp)))
@@ -180,7 +181,8 @@ def run_ablation(seeds: int = 5, controllers=CONTROLLERS, modes=MODES, missions=
                 robust.setdefault(names[(m, kw)], {})[c] = r
     limits: dict = {}
     if latency:
-        ljobs = [(c, mode) for mode in modes for c in controllers]
+        ljobs = [(c, mode) for mode in (modes if latency_modes is None else latency_modes)
+                 for c in controllers]
         for (c, mode), r in _map(_latency_limit, ljobs, workers, progress):
             limits.setdefault(mode, {})[c] = r
     return {"seeds": seeds, "controllers": list(controllers), "modes": list(modes),

@@ -202,7 +202,8 @@ class FnnCandidates:
 
 
 def restore_feasibility(cands, margin_deg: float = MIN_PHASE_MARGIN_DEG + 5.0,
-                        max_generations: int = 200) -> np.ndarray:
+                        max_generations: int = 200, bandwidth_margin_deg: float | None = None
+                        ) -> np.ndarray:
     """The nearest start meeting the margin constraint (no flights: the linear model only):
     a greedy random search on ``max(0, margin_deg - min margin) + 0.2 |u|²``; 0 when the
     design already meets it (the shipped PID).  The shipped teacher does not (attitude loop
@@ -212,6 +213,14 @@ def restore_feasibility(cands, margin_deg: float = MIN_PHASE_MARGIN_DEG + 5.0,
 
     if shortfall(np.zeros(cands.par.dim)) == 0.0:
         return np.zeros(cands.par.dim)
+    scale = getattr(cands.par, "bandwidth_scaled", None)
+    if scale is not None and bandwidth_margin_deg is not None:
+        # the whole hierarchy slowed by one factor (loops keep their damping and ratios): the
+        # largest lambda <= 1 in steps of 0.01 that meets ``bandwidth_margin_deg``
+        for lam in np.arange(1.0, 0.3, -0.01):
+            u = scale(float(lam))
+            if cands.margin(u) >= bandwidth_margin_deg:
+                return u
     u = np.zeros(cands.par.dim)
     rng = np.random.default_rng(0)
     for _ in range(max_generations):
@@ -222,6 +231,11 @@ def restore_feasibility(cands, margin_deg: float = MIN_PHASE_MARGIN_DEG + 5.0,
         if shortfall(u) == 0.0:
             break
     return u
+
+
+#: how an infeasible start is made feasible: "bandwidth" (one factor on every loop's
+#: bandwidth, to the constraint + 3 deg) or "search" (the greedy random search, + 5 deg)
+RESTORE = "bandwidth"
 
 
 def tune(kind: str, budget: Budget, spec: ScenarioSpec | None = None,
@@ -261,7 +275,8 @@ def tune(kind: str, budget: Budget, spec: ScenarioSpec | None = None,
         if progress is not None:
             progress(kind, g + 1, budget.generations, rec)
 
-    start = restore_feasibility(cands)
+    start = restore_feasibility(cands, bandwidth_margin_deg=MIN_PHASE_MARGIN_DEG + 3.0
+                                if RESTORE == "bandwidth" else None)
     if progress is not None:
         progress(kind, 0, budget.generations, {"mean_cost": float("nan"), "rollouts": 0})
 
