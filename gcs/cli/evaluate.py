@@ -17,6 +17,10 @@ def eval_command(
     modes: str = typer.Option("offboard-motors,offboard-attitude", "--modes"),
     latency_modes: str | None = typer.Option(None, "--latency-modes",
                                              help="modes of the latency sweep (default: --modes)"),
+    controllers: str | None = typer.Option(None, "--controllers",
+                                           help="a subset of the ablation's rows"),
+    merge: bool = typer.Option(False, "--merge", help="fly only --controllers again and merge "
+                               "them into the saved run (RESULTS.ablation.json)"),
     legacy: bool = typer.Option(False, "--legacy",
                                 help="the earlier fnn / fnn-static / pid suite instead"),
     quiet: bool = typer.Option(False, "--quiet"),
@@ -27,13 +31,27 @@ def eval_command(
         _legacy(out, quick, quiet)
         return
     from gcs.errors import BadInputError
-    from gcs.studies.ablation import MODES, run_ablation, verdicts, write_results
+    from gcs.studies.ablation import (
+        CONTROLLERS,
+        MODES,
+        load_saved,
+        merge_results,
+        run_ablation,
+        verdicts,
+        write_results,
+    )
 
     mode_list = [m.strip() for m in modes.split(",") if m.strip()]
     lat_list = mode_list if latency_modes is None else \
         [m.strip() for m in latency_modes.split(",") if m.strip()]
     if not mode_list or any(m not in MODES for m in mode_list + lat_list):
         raise BadInputError(f"--modes / --latency-modes: choose from {', '.join(MODES)}")
+    rows = CONTROLLERS if controllers is None else \
+        tuple(c.strip() for c in controllers.split(",") if c.strip())
+    if not rows or any(c not in CONTROLLERS for c in rows):
+        raise BadInputError(f"--controllers: choose from {', '.join(CONTROLLERS)}")
+    if merge and not out.with_suffix(".ablation.json").is_file():
+        raise BadInputError(f"--merge: no saved run {out.with_suffix('.ablation.json')}")
     missions = ("thesis-no-wind", "thesis-constant-crosswind", "thesis-gusty-crosswind") \
         if quick else None
     n = [0]
@@ -43,8 +61,9 @@ def eval_command(
         if not quiet:
             print(f"[{n[0]}] {job}", flush=True)
 
-    res = run_ablation(seeds=1 if quick else seeds, modes=("offboard-motors",) if quick
-                       else tuple(mode_list), missions=missions, workers=workers,
+    res = run_ablation(seeds=1 if quick else seeds, controllers=rows,
+                       modes=("offboard-motors",) if quick else tuple(mode_list),
+                       missions=missions, workers=workers,
                        robustness=not quick, latency=not quick, progress=progress,
                        latency_modes=tuple(lat_list))
     command = "gcs eval" + (" --quick" if quick else "") + \
@@ -52,6 +71,9 @@ def eval_command(
         (f" --modes {modes}" if modes != "offboard-motors,offboard-attitude" else "") + \
         (f" --latency-modes {latency_modes}" if latency_modes else "") + \
         (f" --workers {workers}" if workers != 1 else "")
+    if merge:
+        res = merge_results(load_saved(out), res)
+        command += f"; then {command} --controllers {controllers} --merge"
     write_results(res, out, command)
     if not quiet:
         for what, ok, detail in verdicts(res):

@@ -191,6 +191,42 @@ def run_ablation(seeds: int = 5, controllers=CONTROLLERS, modes=MODES, missions=
             "margins": controller_margins()}
 
 
+def merge_results(old: dict, new: dict) -> dict:
+    """``old`` with ``new``'s controllers flown again (their flights, robustness cases, latency
+    limits and margins replace ``old``'s; the missions, seeds and modes must match)."""
+    if (old["missions"], old["seeds"], old["modes"]) != (new["missions"], new["seeds"],
+                                                          new["modes"]):
+        raise ValueError("--merge: the missions, seeds and modes differ from the saved run")
+    out = json.loads(json.dumps(old))
+    for mode, per_m in new["flights"].items():
+        for m, per_c in per_m.items():
+            out["flights"].setdefault(mode, {}).setdefault(m, {}).update(per_c)
+    for case, per_c in new.get("robustness", {}).items():
+        out["robustness"].setdefault(case, {}).update(per_c)
+    for mode, per_c in new.get("latency", {}).items():
+        out["latency"].setdefault(mode, {}).update(per_c)
+    out["margins"] = new["margins"]
+    out["controllers"] = [c for c in CONTROLLERS if c in set(old["controllers"])
+                          | set(new["controllers"])]
+    return out
+
+
+def _int_keys(res: dict) -> dict:
+    """JSON turned the seeds' and latencies' keys into strings: back to ints."""
+    for per_m in res["flights"].values():
+        for per_c in per_m.values():
+            for c in list(per_c):
+                per_c[c] = {int(k): v for k, v in per_c[c].items()}
+    for per_c in res.get("latency", {}).values():
+        for r in per_c.values():
+            r["flown"] = {int(k): v for k, v in r["flown"].items()}
+    return res
+
+
+def load_saved(path: Path) -> dict:
+    return _int_keys(json.loads(path.with_suffix(".ablation.json").read_text()))
+
+
 # ---- statistics ----------------------------------------------------------------------------------
 def mean_ci(x) -> tuple[float, float]:
     """Mean and the half-width of its 95 % confidence interval (Student t; 0 for one value)."""
