@@ -373,28 +373,33 @@ def results_markdown(res: dict, command: str) -> str:
             row = [_ci(mean_ci(_values(res, mode, [m], c, "cross_track_rms_m"))) for c in cs]
             lines.append(f"| {m} | " + " | ".join(row) + " |")
         lines.append("")
+    lat_modes = [m for m in MODES if m in res.get("latency", {})]
     lines += ["### Margins (linear models, nominal 40 ms round trip) and latency limits", "",
               "Smallest phase margin of the ground loops (the constraint: ≥ 30° for every tuned "
               "controller; the vehicle's on-board loops are not tuned and shown apart), and the "
               "largest round trip of the grid at which thesis-constant-crosswind completes "
               "without a crash (grid "
               + ", ".join(f"{k}: {list(v)} ms" for k, v in LATENCY_GRID_MS.items()) + ").", "",
-              "| controller | " + " | ".join(f"{m} min PM (ground)" for m in modes)
+              "| controller | " + " | ".join(f"{m} min PM (ground)" for m in MODES)
               + " | on-board PM (attitude mode) | "
-              + " | ".join(f"{m} latency limit" for m in modes) + " |",
-              "|---|" + "---|" * (2 * len(modes) + 1)]
+              + " | ".join(f"{m} latency limit" for m in lat_modes) + " |",
+              "|---|" + "---|" * (len(MODES) + 1 + len(lat_modes))]
     mg = res["margins"]
     for c in cs:
         row = []
-        for mode in modes:
-            loops = mg.get(c, {}).get(mode, {})
-            g = [v for k, v in loops.items() if not k.startswith("onboard")]
-            row.append(f"{min(g):.1f}° ({min(loops, key=lambda k: loops[k] if not k.startswith('onboard') else 1e9)})" if g else "—")  # noqa: E501
+        for mode in MODES:
+            loops = {k: v for k, v in mg.get(c, {}).get(mode, {}).items()
+                     if not k.startswith("onboard")}
+            if loops:
+                worst = min(loops, key=loops.get)
+                row.append(f"{loops[worst]:.1f}° ({worst})")
+            else:
+                row.append("—")
         ob = [v for k, v in mg.get(c, {}).get("offboard-attitude", {}).items()
               if k.startswith("onboard")]
         row.append(f"{min(ob):.1f}°" if ob else "—")
-        for mode in modes:
-            r = res.get("latency", {}).get(mode, {}).get(c)
+        for mode in lat_modes:
+            r = res["latency"][mode].get(c)
             row.append("—" if r is None else (f"{r['limit_ms']} ms" if r["limit_ms"] is not None
                                                else "< grid"))
         lines.append(f"| {c} | " + " | ".join(row) + " |")

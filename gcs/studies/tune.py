@@ -235,7 +235,7 @@ def restore_feasibility(cands, margin_deg: float = MIN_PHASE_MARGIN_DEG + 5.0,
 
 #: how an infeasible start is made feasible: "bandwidth" (one factor on every loop's
 #: bandwidth, to the constraint + 3 deg) or "search" (the greedy random search, + 5 deg)
-RESTORE = "bandwidth"
+RESTORE = "search"
 
 
 def tune(kind: str, budget: Budget, spec: ScenarioSpec | None = None,
