@@ -37,7 +37,7 @@ def gcs_without_extras(args: list[str], cwd: Path) -> subprocess.CompletedProces
 
 
 @pytest.mark.parametrize(("args", "line"), [
-    (["train", "--out", "OUT", "--quiet"],
+    (["train", "--imitation", "--out", "OUT", "--quiet"],
      "gcs: error: gcs train needs torch, which is not installed: pip install 'fnn-gcs[train]'"),
     (["sweep", str(REPO / "configs" / "sweeps" / "latency-study.yaml"), "--out", "OUT",
       "--executor", "dask://127.0.0.1:9", "--quiet"],
