@@ -150,10 +150,11 @@ def test_that_the_fnn_config_reads_as_before():
     raw = yaml.safe_load(DEFAULT_CONFIG.read_text())
     cfg = load_config()
     assert cfg.rate_hz == raw["rate_hz"] and cfg.max_tilt_deg == raw["max_tilt_deg"]
+    shapes = {"kp_shape": 0.0, "kd_shape": 0.0}  # the error-dependent gains' defaults
     for name, spec in raw["loops"].items():
-        assert vars(cfg.loops[name]) == spec
+        assert vars(cfg.loops[name]) == {**shapes, **spec}
     for name, spec in raw["onboard"]["loops"].items():
-        assert vars(cfg.onboard_loops[name]) == spec
+        assert vars(cfg.onboard_loops[name]) == {**shapes, **spec}
     assert cfg.onboard_motor_tau_c_s == raw["onboard"]["motor_tau_c_s"]
     assert cfg.adaptation == raw["adaptation"]
 
