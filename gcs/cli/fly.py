@@ -52,6 +52,8 @@ def fly_command(
     count: int | None = typer.Option(None, "--count", min=1,
                                      help="fly N vehicles at once (sysids 1..N, see fly-swarm)"),
     spacing_m: float = typer.Option(2.0, "--spacing-m", help="east offset between vehicles"),
+    signing_key: str | None = typer.Option(None, "--signing-key",
+                                           help="the vehicle's MAVLink 2 key, 64 hex digits"),
     plots: PlotMode = typer.Option(PlotMode.BACKGROUND, "--plots",
                                    help="draw the run's plots: in a detached child after the "
                                    "flight (background), before returning (inline), or not"),
@@ -81,6 +83,9 @@ def fly_command(
                           zenoh_config=zenoh_config, zenoh_connect=zenoh_connect,
                           zenoh_listen=zenoh_listen, fleet_proc=False)
         return
+    from gcs.flight.sitl import parse_signing_key
+
+    key = parse_signing_key(signing_key)
     if controller_file is not None and not controller_file.is_file():
         raise BadInputError(f"--controller-file: no such file {controller_file}")
     factors = parse_motor_factor(motor_factor)
@@ -120,7 +125,7 @@ def fly_command(
             controller_file=controller_file, save_adapted=save_adapted,
             telemetry=viz.telemetry(telemetry),  # gcs.viz: tee to Rerun with --rerun
             on_tick=viz.on_tick(on_tick),         # gcs.viz: + the set-point with --rerun
-            plots=plots,
+            plots=plots, signing_key=key,
         )
         result = fly(opts)
     finally:
@@ -132,9 +137,9 @@ def fly_command(
     after_fly(result.out_dir, mission, replay, replay_wait)  # gcs.viz: replay.gif in a child
     m = result.metrics
     if as_json:
-        import json
+        from core.outputs import dumps
 
-        print(json.dumps(m, default=_json_default))
+        print(dumps(m, default=_json_default))
         return
     from rich.console import Console
 

@@ -93,6 +93,8 @@ class GroundStation:
         self.offboard = False
         self.failsafe_events = 0
         self.statustexts: list[str] = []
+        #: why this station may not fly the vehicle (another ground station controls it)
+        self.control_denied: str | None = None
         self.acks: dict[int, int] = {}
         self.messages_received = 0
         self.ticks = 0
@@ -103,6 +105,7 @@ class GroundStation:
         self._timesync_sent: dict[int, float] = {}
         self._touchdown_since: float | None = None
         self._arm_requested = False
+        self._armed_on_connect = False
         self.setpoint_position_ned_m = np.asarray(mission.start_ned_m, float)
         self.setpoint_velocity_ned_mps = np.zeros(3)
         self.setpoint_acceleration_ned_mps2 = np.zeros(3)
@@ -134,6 +137,10 @@ class GroundStation:
                 self.offboard = ((msg.custom_mode >> 16) & 0xFF) == PX4_OFFBOARD_MAIN
         elif kind == "COMMAND_ACK":
             self.acks[int(msg.command)] = int(msg.result)
+            if (msg.command == mv.MAV_CMD_COMPONENT_ARM_DISARM and self._armed_on_connect
+                    and self.control_denied is None):
+                self.control_denied = (f"vehicle {self.config.target_system} is controlled by "
+                                       "another ground station (armed before we connected)")
             if msg.result == mv.MAV_RESULT_ACCEPTED:
                 if msg.command == mv.MAV_CMD_COMPONENT_ARM_DISARM:
                     self.armed = self._arm_requested
@@ -148,6 +155,8 @@ class GroundStation:
                 "utf-8", "replace")
             text = text.rstrip("\x00")
             self.statustexts.append(text)
+            if "is controlled by system" in text and self.control_denied is None:
+                self.control_denied = text
             if "failsafe" in text.lower() and "recover" not in text.lower():
                 self.failsafe_events += 1
         else:
@@ -203,6 +212,10 @@ class GroundStation:
         self.last_estimate = est
         pos = est.position_ned_m
         if self.phase == Phase.ARM:
+            if self.armed and not self._arm_requested and not self._armed_on_connect:
+                # armed by someone else: ask anyway, so that the vehicle names its controller
+                self._armed_on_connect = True
+                self._command_long(out, now_s, mv.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
             self._hold(np.asarray(m.start_ned_m, float))
             if now_s >= self._next_command_s:
                 self._next_command_s = now_s + COMMAND_RETRY_S
@@ -309,10 +322,11 @@ class GroundStation:
                        target_system=c.target_system, target_component=c.target_component,
                        type_mask=0b00000111, q=[float(a) for a in q], body_roll_rate=0.0,
                        body_pitch_rate=0.0, body_yaw_rate=0.0,
-                       thrust=float(np.clip(cmd.thrust_norm, 0.0, 1.0)))
+                       thrust=float(min(max(float(cmd.thrust_norm), 0.0), 1.0)))
         else:
             vmax = self.params.max_motor_voltage_v
-            controls = [float(np.clip(v / vmax, 0.0, 1.0)) for v in np.asarray(cmd, float)]
+            # min(max(...)) is np.clip's result, -0.0 and NaN included, without its call
+            controls = [float(min(max(v / vmax, 0.0), 1.0)) for v in np.asarray(cmd, float)]
             self._send(out, "SET_ACTUATOR_CONTROL_TARGET", now_s,
                        time_usec=int(now_s * 1e6), group_mlx=0,
                        target_system=c.target_system, target_component=c.target_component,
