@@ -33,6 +33,7 @@ from fnn.hierarchy import (
     HierarchyConfig,
     HierarchyConfigError,
     NetworkBank,
+    TeacherLaws,
     load_config,
 )
 from fnn.loops import GROUPS, LOOPS, ONBOARD_GROUP, ONBOARD_LOOPS
@@ -42,6 +43,9 @@ log = logging.getLogger(__name__)
 DEFAULT_WEIGHTS = config_path("fnn", "default_controller.npz")
 WEIGHTS_FORMAT = "fnn-gcs/fnn-hierarchy-v1"
 ADAPTED_KEY = "adapt__integral_weights"
+#: a closed-loop-trained weights file keeps the surfaces its networks realise: (7 loops, 6)
+SURFACE_KEY = "tuned__surfaces"
+SURFACE_FIELDS = ("kp", "kd", "ki", "out_max", "kp_shape", "kd_shape")
 
 
 class WeightsFileError(BadInput):
@@ -146,6 +150,44 @@ def make_fnn_controller(model, params: VehicleParams,
     return ctrl
 
 
+def surfaces_from_file(path: str | Path, base: HierarchyConfig) -> HierarchyConfig | None:
+    """The surfaces a closed-loop-trained weights file's networks realise (``base`` with the
+    tuned numbers); None for a file without them (imitation)."""
+    from dataclasses import replace
+
+    with np.load(path, allow_pickle=False) as data:
+        if SURFACE_KEY not in data.files:
+            return None
+        surf = np.asarray(data[SURFACE_KEY], float)
+    loops = {n: replace(base.loops[n], **dict(zip(SURFACE_FIELDS, map(float, surf[i]),
+                                                 strict=True)))
+             for i, n in enumerate(LOOPS)}
+    return replace(base, loops=loops)
+
+
+def shipped_surfaces(weights_file: str | Path | None = None,
+                     config: HierarchyConfig | None = None) -> HierarchyConfig:
+    """The laws a weights file's ground networks realise: the closed-loop-tuned surfaces it
+    keeps (``fnn.tuning.SURFACE_KEY``), else (an imitation file) the config's teacher."""
+    cfg = config if config is not None else load_config()
+    path = weights_file if weights_file is not None else DEFAULT_WEIGHTS
+    got = surfaces_from_file(path, cfg)
+    return cfg if got is None else got
+
+
+def make_teacher_controller(model, params: VehicleParams,
+                            mode: ControlMode | str = ControlMode.OFFBOARD_MOTORS,
+                            config: HierarchyConfig | None = None) -> FnnHierarchy:
+    """``--controller teacher``: the hierarchy on the teacher's saturated PID laws
+    (``fnn.hierarchy.TeacherLaws``, the imitation target of the networks) flown directly, no
+    networks, no adaptation (the ablation's reference for what the networks add)."""
+    if model is not None:
+        params = params.for_plant(model)
+    cfg = config if config is not None else load_config()
+    return FnnHierarchy(TeacherLaws(cfg), cfg, params, mode, adapter=None,
+                        name=ControllerName.TEACHER)
+
+
 class FnnOnboard:
     """The fuzzy-neural attitude controller on board the SITL vehicle
     (``core.protocols.OnboardController``, called at >= 250 Hz).
@@ -195,4 +237,6 @@ class FnnOnboard:
 
 
 __all__ = ["DEFAULT_WEIGHTS", "FnnFlightController", "FnnOnboard", "WeightsFileError",
-           "default_weights_available", "load_weights", "make_fnn_controller"]
+           "default_weights_available", "load_weights", "make_fnn_controller",
+           "make_teacher_controller", "shipped_surfaces", "surfaces_from_file",
+           "SURFACE_FIELDS", "SURFACE_KEY"]

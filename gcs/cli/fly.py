@@ -39,6 +39,11 @@ def fly_command(
     compensated: bool = typer.Option(False, "--compensated",
                                      help="full plant: thrust corrected by the chapter 6 network"),
     controller_file: Path | None = typer.Option(None, "--controller-file"),
+    mass_scale: float = typer.Option(1.0, "--mass-scale",
+                                     help="the plant's mass x this (the controller is not told)"),
+    motor_factor: str | None = typer.Option(None, "--motor-factor",
+                                            help="a,b,c,d: the plant's four motors' thrust "
+                                                 "factors (the controller is not told)"),
     save_adapted: Path | None = typer.Option(None, "--save-adapted"),
     zenoh: bool = typer.Option(True, "--zenoh/--no-zenoh", help="publish telemetry on zenoh"),
     zenoh_config: Path | None = typer.Option(None, "--zenoh-config"),
@@ -83,6 +88,7 @@ def fly_command(
     key = parse_signing_key(signing_key)
     if controller_file is not None and not controller_file.is_file():
         raise BadInputError(f"--controller-file: no such file {controller_file}")
+    factors = parse_motor_factor(motor_factor)
     from gcs.flight.options import FlyOptions
     from gcs.flight.run import fly
     from gcs.viz.cli import FlyViz, after_fly  # gcs.viz: Rerun sink (no-op without --rerun)
@@ -114,7 +120,8 @@ def fly_command(
             mission=mission, controller=controller, mode=mode, plant=plant, link=link,
             lockstep=lockstep and connect is None, seed=seed, connect=connect, out_dir=out,
             predict=predict, latency_ms=latency_ms, sensor_noise=sensor_noise,
-            compensated=compensated, onboard=onboard,
+            compensated=compensated, onboard=onboard, mass_scale=mass_scale,
+            motor_thrust_factor=factors,
             controller_file=controller_file, save_adapted=save_adapted,
             telemetry=viz.telemetry(telemetry),  # gcs.viz: tee to Rerun with --rerun
             on_tick=viz.on_tick(on_tick),         # gcs.viz: + the set-point with --rerun
@@ -149,6 +156,20 @@ def fly_command(
         c.print(f"  {key:22s} {v:.4f}" if isinstance(v, float) else f"  {key:22s} {v}")
     if result.out_dir is not None:
         c.print(f"  records in {result.out_dir}")
+
+
+def parse_motor_factor(text: str | None) -> tuple[float, float, float, float]:
+    """``--motor-factor a,b,c,d`` -> four thrust factors in (0, 2]; one-line error if not."""
+    if text is None:
+        return (1.0, 1.0, 1.0, 1.0)
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        vals = ()
+    if len(vals) != 4 or not all(0.0 < v <= 2.0 for v in vals):
+        raise BadInputError(f"--motor-factor: expected four factors in (0, 2] as a,b,c,d, got "
+                            f"{text!r}")
+    return vals  # type: ignore[return-value]
 
 
 def _json_default(o):

@@ -22,8 +22,17 @@ from gcs.ground.mission import Mission
 from links.profiles import LinkProfile, load_profile
 
 
+def nominal_vehicle_for(mission: Mission, opts: FlyOptions) -> VehicleParams:
+    """What the ground station and its controller know of the vehicle: the mission's vehicle
+    file as it is (nominal mass, every motor nominal; the chapter 6 correction when flown).
+    A scaled mass or a weak motor belongs to the plant alone (``vehicle_for``)."""
+    params = load_vehicle(mission.vehicle_path()).replace(ground_down_m=mission.ground_down_m)
+    return compensate(params) if opts.compensated else params
+
+
 def vehicle_for(mission: Mission, opts: FlyOptions) -> VehicleParams:
-    """The mission's vehicle with the run's variations (mass, motor thrust factors)."""
+    """The plant's vehicle: the mission's with the run's variations (mass, motor thrust
+    factors), which the controllers are not told (they get ``nominal_vehicle_for``)."""
     params = load_vehicle(mission.vehicle_path())
     params = params.replace(
         mass_kg=params.mass_kg * opts.mass_scale,
@@ -70,11 +79,21 @@ def onboard_controller(name: OnboardName | str, model, params: VehicleParams,
 
 def make_controller(name: ControllerName | str, model, params: VehicleParams,
                     mode: ControlMode | str, controller_file: Path | None = None) -> Controller:
-    """The ground controller by name (a ``core.protocols.Controller``)."""
-    if name == ControllerName.PID:
-        from fnn.pid import PidController
+    """The ground controller by name (a ``core.protocols.Controller``), on ``params`` (the
+    nominal vehicle: ``nominal_vehicle_for``)."""
+    if name in (ControllerName.PID, ControllerName.PID_TUNED):
+        from fnn.pid import DEFAULT_TUNED_PID_CONFIG, PidController, load_pid_config
 
-        return PidController.for_model(model, params, mode)
+        config = None
+        if name == ControllerName.PID_TUNED:
+            config = load_pid_config(DEFAULT_TUNED_PID_CONFIG)
+        ctrl = PidController.for_model(model, params, mode, config)
+        ctrl.name = ControllerName(name)
+        return ctrl
+    if name == ControllerName.TEACHER:
+        from fnn.flight import make_teacher_controller
+
+        return make_teacher_controller(model, params, mode)
     if name in (ControllerName.FNN, ControllerName.FNN_STATIC):
         try:
             from fnn.flight import make_fnn_controller

@@ -65,6 +65,9 @@ class FlyOptions:
     #: attitude loop when the ground flies fnn / fnn-static, else the cascaded PID
     onboard: OnboardName = OnboardName.AUTO
     plots: PlotMode = PlotMode.INLINE
+    #: build the ground controller instead of ``make_controller`` (the tuner's candidates):
+    #: ``factory(model, nominal_params, mode) -> Controller``
+    controller_factory: Callable | None = None
     #: MAVLink 2 signing key (32 bytes) of the vehicle, or None (unsigned)
     signing_key: bytes | None = None
 
@@ -89,6 +92,10 @@ def validate_options(opts: FlyOptions) -> FlyOptions:
     )
     if not (0.1 <= opts.mass_scale <= 10):
         raise BadInputError(f"mass_scale must be within 0.1..10, got {opts.mass_scale}")
+    if len(opts.motor_thrust_factor) != 4 or not all(
+            0.0 < f <= 2.0 for f in opts.motor_thrust_factor):
+        raise BadInputError("motor_thrust_factor must be four factors in (0, 2], got "
+                            f"{opts.motor_thrust_factor}")
     if opts.compensated and opts.plant != PlantModel.FULL:
         raise BadInputError(
             "--compensated corrects the full model's thrust curve: use --plant full")

@@ -23,7 +23,7 @@ from core.errors import BadInput
 from core.protocols import Controller
 from core.vehicle import VehicleParams
 from gcs.errors import BadInputError
-from gcs.flight.compose import link_for, make_controller, vehicle_for
+from gcs.flight.compose import link_for, make_controller, nominal_vehicle_for, vehicle_for
 from gcs.flight.loop import (
     Craft,
     LoopStats,
@@ -83,24 +83,34 @@ def run_dir(mission: Mission, opts: FlyOptions) -> Path | None:
 
 @dataclass(frozen=True)
 class GroundPart:
-    """What one station flies: its vehicle's sysid, mission, parameters and controller."""
+    """What one station flies: its vehicle's sysid, mission, parameters (``params``: the
+    nominal vehicle, what the station and its controller know; ``plant_params``: the plant's,
+    with the run's unknown mass scale and motor factors) and controller."""
 
     sysid: int
     mission: Mission
     params: VehicleParams
     controller: Controller
+    plant_params: VehicleParams | None = None
 
 
 def ground_parts(entries: Sequence[tuple[int, Mission]], opts: FlyOptions) -> list[GroundPart]:
-    """Each ``(sysid, mission)``'s vehicle parameters (``vehicle_for``) and ground controller."""
+    """Each ``(sysid, mission)``'s vehicle parameters and ground controller: the controller and
+    the station get the nominal vehicle (``nominal_vehicle_for``), the plant the run's
+    (``vehicle_for``: mass scale, motor factors)."""
     from sitl_plant.plant import make_model
 
     model = make_model(opts.plant, thesis_drag=True)
     parts = []
     for sysid, mission in entries:
-        params = vehicle_for(mission, opts)
-        parts.append(GroundPart(sysid, mission, params, make_controller(
-            opts.controller, model, params, opts.mode, opts.controller_file)))
+        nominal = nominal_vehicle_for(mission, opts)
+        if opts.controller_factory is not None:
+            controller = opts.controller_factory(model, nominal, opts.mode)
+        else:
+            controller = make_controller(opts.controller, model, nominal, opts.mode,
+                                         opts.controller_file)
+        parts.append(GroundPart(sysid, mission, nominal, controller,
+                                vehicle_for(mission, opts)))
     return parts
 
 
@@ -125,7 +135,8 @@ def fly_embedded(entries: Sequence[tuple[int, Mission]], opts: FlyOptions,
     profile = link_for(entries[0][1], opts)
     clock: Clock = SimClock() if opts.lockstep else RealTimeClock()
     parts = ground_parts(entries, opts)
-    world = EmbeddedWorld([(p.sysid, p.mission, p.params) for p in parts], opts, profile, clock)
+    world = EmbeddedWorld([(p.sysid, p.mission, p.plant_params) for p in parts], opts, profile,
+                          clock)
     return fly_crafts(world, parts, opts, out_dirs)
 
 
