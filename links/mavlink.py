@@ -43,6 +43,7 @@ import struct
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
+from pymavlink.dialects.v20 import ardupilotmega as _ardupilotmega
 from pymavlink.dialects.v20 import common as _common
 
 # Types ---------------------------------------------------------------------------------------
@@ -122,11 +123,22 @@ MAV_SEVERITY_WARNING = _common.MAV_SEVERITY_WARNING
 MAV_SEVERITY_CRITICAL = _common.MAV_SEVERITY_CRITICAL
 
 
+#: ArduPilot-dialect messages the SITL's ArduPilot personality sends (not in ``common``); they
+#: are encoded and decoded like common ones, every other ardupilotmega message stays unknown
+ARDUPILOT_MESSAGES = {193: "EKF_STATUS_REPORT"}
+
+
 def message_class(name_or_id: str | int):
     """The pymavlink class of a message by name (``"HEARTBEAT"``) or id, or None."""
     if isinstance(name_or_id, int):
-        return _common.mavlink_map.get(name_or_id)
-    return getattr(_common, f"MAVLink_{name_or_id.lower()}_message", None)
+        cls = _common.mavlink_map.get(name_or_id)
+        if cls is None and name_or_id in ARDUPILOT_MESSAGES:
+            cls = _ardupilotmega.mavlink_map.get(name_or_id)
+        return cls
+    cls = getattr(_common, f"MAVLink_{name_or_id.lower()}_message", None)
+    if cls is None and name_or_id in ARDUPILOT_MESSAGES.values():
+        cls = getattr(_ardupilotmega, f"MAVLink_{name_or_id.lower()}_message", None)
+    return cls
 
 
 def message_id(name: str) -> int | None:

@@ -72,6 +72,15 @@ STREAM_PARAMS: dict[str, tuple[str, float]] = {
     "SR_EXT_STATE": ("EXTENDED_SYS_STATE", 1.0),
     "SR_HOME": ("HOME_POSITION", 0.5),
     "SR_MIS_CURRENT": ("MISSION_CURRENT", 1.0),
+    # GPS-shaped telemetry (sitl_plant.firmware.gps); the estimator stream of the other
+    # personality is switched off at boot
+    "SR_GPS_RAW": ("GPS_RAW_INT", 5.0),
+    "SR_GPS2_RAW": ("GPS2_RAW", 0.0),
+    "SR_VFR_HUD": ("VFR_HUD", 4.0),
+    "SR_SYS_TIME": ("SYSTEM_TIME", 1.0),
+    "SR_ALTITUDE": ("ALTITUDE", 1.0),
+    "SR_ESTIMATOR": ("ESTIMATOR_STATUS", 1.0),
+    "SR_EKF_STATUS": ("EKF_STATUS_REPORT", 1.0),
 }
 
 OTHER_PARAMS: tuple[ParamSpec, ...] = (

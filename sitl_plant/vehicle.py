@@ -57,11 +57,21 @@ from sitl_plant.firmware.commander import (
     FlightMode,
 )
 from sitl_plant.firmware.commands import CommandServer
+from sitl_plant.firmware.ftp import FtpServer
 from sitl_plant.firmware.geo import EARTH_RADIUS_M, Home
+from sitl_plant.firmware.gps import (
+    ESTIMATOR_HEALTHY_FLAGS,
+    ESTIMATOR_NO_POSITION_FLAGS,
+    GpsConfig,
+    GpsReceiver,
+    GpsTelemetry,
+)
+from sitl_plant.firmware.guided import Guided
 from sitl_plant.firmware.link import Link
 from sitl_plant.firmware.missions import MISSION_MAX_RETRIES, MISSION_RETRY_S, MissionServer
 from sitl_plant.firmware.offboard import Offboard
 from sitl_plant.firmware.params import ParamServer
+from sitl_plant.firmware.personality import PERSONALITIES, make_personality
 from sitl_plant.firmware.sensing import SENSOR_STREAMS, SensorSuite
 from sitl_plant.firmware.telemetry import (
     CAPABILITIES,
@@ -156,8 +166,21 @@ class VehicleConfig:
     #: where the vehicle stands at boot, on the ground (NED from home, m)
     start_north_m: float = 0.0
     start_east_m: float = 0.0
+    #: "px4" or "ardupilot" (Copter): see sitl_plant.firmware.personality
+    autopilot: str = "px4"
+    gps: GpsConfig = GpsConfig()
+    gps2: GpsConfig = GpsConfig(sigma_h_m=0.5, sigma_v_m=0.9, satellites=10)
+    #: False (the default, as the embedded ``gcs fly`` vehicle flies): the GPS-shaped streams
+    #: (GPS_RAW_INT, VFR_HUD, SYSTEM_TIME, ALTITUDE, the estimator status) start off, their
+    #: SR_* rates 0, so the link's byte budget is as before; ``gcs sitl`` turns them on
+    gps_streams: bool = False
+    #: SYSTEM_TIME's Unix time at boot when no wall clock is injected
+    boot_unix_s: float = 1_767_225_600.0
 
     def __post_init__(self) -> None:
+        if self.autopilot not in PERSONALITIES:
+            raise PlantConfigError(f"autopilot must be one of {', '.join(PERSONALITIES)}",
+                                   "autopilot")
         for name in ("physics_rate_hz", "onboard_rate_hz", "heartbeat_rate_hz"):
             if not getattr(self, name) > 0:
                 raise PlantConfigError(f"{name} must be > 0", name)
@@ -185,6 +208,10 @@ class VehicleConfig:
             dataclasses.replace(self.battery, voltage_noise_v=0.0),
         )
 
+
+#: the streams ``VehicleConfig.gps_streams = False`` starts off
+GPS_STREAMS = ["SR_GPS_RAW", "SR_GPS2_RAW", "SR_VFR_HUD", "SR_SYS_TIME", "SR_ALTITUDE",
+               "SR_ESTIMATOR", "SR_EKF_STATUS"]
 
 VEHICLE_COUNTERS = (
     "messages_handled",
@@ -218,6 +245,7 @@ class Vehicle:
         rng: np.random.Generator | None = None,
         wind_factory: WindFactory | None = None,
         signing_time_s: Callable[[], float] | None = None,
+        unix_time_s: Callable[[], float] | None = None,
     ) -> None:
         self.config = config or VehicleConfig()
         c = self.config
@@ -252,8 +280,10 @@ class Vehicle:
                                      signing_time_s=signing_time_s)
         self.link = Link(self.codec, self.counters, now)
         emit, status = self.link.emit, self.link.status
-        self.param_server = ParamServer(ParamTable(build_specs(params)), emit, self.counters,
-                                        self._on_param_changed)
+        self.personality = make_personality(c.autopilot)
+        self.param_server = ParamServer(
+            ParamTable(build_specs(params) + self.personality.param_specs()), emit,
+            self.counters, self._on_param_changed)
         self.params = self.param_server.table
         self.commands = CommandServer(emit, self.counters, now)
         self.offboard = Offboard(self.counters, now, self.truth,
@@ -268,7 +298,13 @@ class Vehicle:
             self.counters, now, status, self.params.get, self.truth,
             lambda: self.plant.params.ground_down_m, c.home_alt_m, self.offboard,
             self.missions, on_arm=self._on_arm, offboard_on_setpoint=c.offboard_on_setpoint,
-            hold_ned_m=x0[:3])
+            hold_ned_m=x0[:3], personality=self.personality)
+        self.missions.request_message = self.personality.request_message
+        self.missions.home_is_seq0 = self.personality.home_is_seq0
+        self.guided = Guided(self.commander, self.missions, self.personality, self.counters, now,
+                             self.set_param, self.reboot)
+        self.missions.on_guided_item = self.guided.on_guided_item
+        self.ftp = FtpServer(emit, lambda: list(self.params.as_dict().items()), self.counters)
         imu, mocap, motor, battery = c.sensor_configs()
         battery = dataclasses.replace(battery, capacity_mah=self.params.get("BAT_CAPACITY"))
         self.sensors = SensorSuite(imu, mocap, motor, battery, params, self.rng,
@@ -279,6 +315,28 @@ class Vehicle:
             home, c.system_id, c.heartbeat_rate_hz, self.tick_s, self.missions.emit_current)
         self._register()
         self._rebuild_wind()
+        # after the wind (whose file part spawns from the Generator first)
+        gps_rng, gps2_rng = self.rng.spawn(2)
+        self._unix_time_s = unix_time_s or (lambda: c.boot_unix_s + self.t_s)
+        self.gps_telemetry = GpsTelemetry(
+            emit, home, GpsReceiver(c.gps, gps_rng, c.sensor_noise),
+            GpsReceiver(c.gps2, gps2_rng, c.sensor_noise), self.truth,
+            lambda: self.sensors.mocap_reading.position_ned_m,
+            lambda: self.sensors.mocap_velocity_ned_mps,
+            lambda: float(self.sensors.mocap_reading.euler_rad[2]),
+            lambda: 100.0 * float(np.mean(self.volts)) / self.plant.params.max_motor_voltage_v,
+            self._unix_time_s, self.estimator_health, lambda: self.plant.params.ground_down_m)
+        self.telemetry.personality = self.personality
+        self.telemetry.extra = self.gps_telemetry
+        self.telemetry.position_ok = self.position_ok
+        off = ["SR_EKF_STATUS" if self.personality.name == "px4" else "SR_ESTIMATOR"]
+        if not c.gps_streams:
+            off += GPS_STREAMS
+        for name in off:
+            self.params.set(name, 0.0)
+        if "SYSID_THISMAV" in self.params:
+            self.params.set("SYSID_THISMAV", c.system_id)
+        self.telemetry.update_stream_rates()
 
     def _register(self) -> None:
         """The message and command tables: each service's handlers."""
@@ -289,12 +347,38 @@ class Vehicle:
             for name, method in service.HANDLERS.items():
                 link.register(name, getattr(service, method))
         self.commander.register_commands(self.commands)
+        self.guided.register_commands(self.commands)
+        for service in (self.guided, self.ftp):
+            for name, method in service.HANDLERS.items():
+                link.register(name, getattr(service, method))
         self.commands.register(mv.MAV_CMD_DO_SET_MISSION_CURRENT,
                                self.missions.cmd_set_mission_current)
         self.telemetry.register_commands(self.commands)
 
     def _now_s(self) -> float:
         return self._ticks * self.tick_s
+
+    # ---- estimator health, reboot -------------------------------------------------------------
+    def position_ok(self) -> bool:
+        """Whether the on-board estimate has an absolute position (a GPS 3D fix)."""
+        r = self.gps_telemetry.gps.reading
+        return r is not None and r.fix_type >= 3
+
+    def estimator_health(self) -> tuple[int, float, float]:
+        """ESTIMATOR_STATUS / EKF_STATUS_REPORT: (flags, horizontal and vertical accuracy m)."""
+        if not self.position_ok():
+            return ESTIMATOR_NO_POSITION_FLAGS, 99.0, 99.0
+        g = self.config.gps
+        return ESTIMATOR_HEALTHY_FLAGS, g.sigma_h_m, g.sigma_v_m
+
+    def reboot(self) -> None:
+        """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: the firmware restarts (disarmed, position hold,
+        streams from their parameters again; parameters and mission kept, as in flash)."""
+        self.commander.reboot()
+        self.volts = np.zeros(4)
+        self.telemetry._next_due.clear()
+        self.telemetry.update_stream_rates()
+        self.link.status(mv.MAV_SEVERITY_INFO, "Rebooted")
 
     # ---- public time interface ---------------------------------------------------------------
     @property
@@ -480,6 +564,7 @@ class Vehicle:
         self._ticks += 1
         self._truth = self._plant_truth()
         self._sample_sensors()
+        self.gps_telemetry.sample(self.t_s, self._truth)
         self.telemetry.tick(self.t_s)
 
     def _sample_sensors(self) -> None:

@@ -393,7 +393,8 @@ def test_that_streams_go_out_at_their_rates_and_follow_rate_requests():
     assert counts["HEARTBEAT"] == 3  # at 0.004 s (the first tick), 1 s and 2 s
     assert tel.cmd_message_interval([ref.MAVLINK_MSG_ID_ATTITUDE, 1e5, 0, 0, 0, 0, 0], 2.0) \
         == ACCEPTED
-    assert tel.cmd_message_interval([ref.MAVLINK_MSG_ID_ALTITUDE, 1e5, 0, 0, 0, 0, 0],
+    # (ALTITUDE is a stream since issue 13; ODOMETRY is not sent)
+    assert tel.cmd_message_interval([ref.MAVLINK_MSG_ID_ODOMETRY, 1e5, 0, 0, 0, 0, 0],
                                     2.0).result == ref.MAV_RESULT_DENIED
     tel.on_request_data_stream(w.msg(w.tx.request_data_stream_encode(1, 1, 1, 4, 0)))  # off
     for k in range(501, 1001):

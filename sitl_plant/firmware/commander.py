@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from enum import Enum
+from typing import Protocol
 
 import numpy as np
 
@@ -30,12 +31,36 @@ from sitl_plant.firmware.missions import MissionServer, StepKind
 from sitl_plant.firmware.offboard import Offboard
 from sitl_plant.model import Truth
 
+
+class Personality(Protocol):
+    """How the autopilot names things (``sitl_plant.firmware.personality.Personality``)."""
+
+    requested: str | None
+
+    def decode_set_mode(self, p: list[float]) -> FlightMode | None: ...
+
+    def accepted(self, p: list[float]) -> None: ...
+
+    def set_requested(self, name: str | None) -> None: ...
+
+    def reset(self) -> None: ...
+
+    def takeoff_relative_m(self, param7: float, home_alt_m: float) -> float | None: ...
+
+    def rtl_alt_m(self, param: Callable[[str], float]) -> float: ...
+
+    def cruise_speed_mps(self, param: Callable[[str], float]) -> float: ...
+
 FORCE_DISARM_MAGIC = 21196.0
 GROUND_TOLERANCE_M = 0.05
 TOUCHDOWN_HOLD_S = 0.5
 TAKEOFF_SPEED_MPS = 1.0
 #: AUTO LAND descends towards this far below the ground (it disarms on touchdown first)
 LAND_GOAL_BELOW_GROUND_M = 1.0
+#: a goto / return target moves towards its goal at the cruise speed and at this climb speed
+GOTO_CLIMB_SPEED_MPS = 1.5
+#: a return is over the home position (and lands) within this horizontal distance
+RTL_ARRIVED_M = 0.5
 
 
 class FlightMode(Enum):
@@ -47,6 +72,8 @@ class FlightMode(Enum):
     AUTO_LOITER = (4, 3)
     AUTO_MISSION = (4, 4)
     AUTO_LAND = (4, 6)
+    AUTO_RTL = (4, 5)
+    AUTO_ORBIT = (3, 1)
 
     @property
     def custom_mode(self) -> int:
@@ -70,7 +97,8 @@ class Commander:
                  ground_down_m: Callable[[], float], home_alt_m: float, offboard: Offboard,
                  missions: MissionServer, on_arm: Callable[[], None] = lambda: None,
                  offboard_on_setpoint: bool = False,
-                 hold_ned_m: np.ndarray | None = None) -> None:
+                 hold_ned_m: np.ndarray | None = None,
+                 personality: Personality | None = None) -> None:
         self.counters = counters
         self._now_s = now_s
         self._status = status
@@ -91,6 +119,12 @@ class Commander:
         self._ramp_start_down_m = 0.0
         self._goal_down_m = 0.0
         self._touchdown_since: float | None = None
+        self.personality = personality
+        #: where a goto / return moves the hold target to (None: the target stays put)
+        self.goal_ned_m: np.ndarray | None = None
+        self._goal_t: float | None = None
+        self._rtl_phase = ""
+        self._orbit: tuple[float, float, float, float, float] | None = None
 
     def register_commands(self, commands: CommandServer) -> None:
         commands.register(mv.MAV_CMD_COMPONENT_ARM_DISARM, self.cmd_arm_disarm)
@@ -183,6 +217,12 @@ class Commander:
                 self.set_mode(FlightMode.AUTO_LAND, t)
             elif step.kind is StepKind.GOTO:
                 self.hold_ned_m = step.target_ned_m
+        elif self.mode is FlightMode.AUTO_RTL:
+            self._supervise_rtl(t, tr)
+        elif self.mode is FlightMode.AUTO_ORBIT and self._orbit is not None:
+            self._supervise_orbit(t)
+        if self.goal_ned_m is not None:
+            self._move_to_goal(t)
         if self.mode is FlightMode.AUTO_LAND or self.failsafe:
             if self.landed:
                 if self._touchdown_since is None:
@@ -206,8 +246,12 @@ class Commander:
             self.hold_ned_m = np.array(tr.position_ned_m, dtype=float)
             self.hold_yaw_rad = float(tr.euler_rad[2])
         self._touchdown_since = None
+        self.goal_ned_m = None
+        self._orbit = None
         if mode is FlightMode.AUTO_LAND:
             self._start_ramp(t, self._ground_down_m() + LAND_GOAL_BELOW_GROUND_M)
+        if mode is FlightMode.AUTO_RTL:
+            self._rtl_phase = "climb"
         self.mode = mode
         self.failsafe = False
 
@@ -261,7 +305,11 @@ class Commander:
         if not self.armed:
             return CommandResult(mv.MAV_RESULT_TEMPORARILY_REJECTED)
         alt = p[6]
-        rel = (alt - self.home_alt_m) if finite(alt) else self._param("MIS_TAKEOFF_ALT")
+        if self.personality is not None:
+            rel = self.personality.takeoff_relative_m(alt, self.home_alt_m)
+            rel = self._param("MIS_TAKEOFF_ALT") if rel is None else rel
+        else:
+            rel = (alt - self.home_alt_m) if finite(alt) else self._param("MIS_TAKEOFF_ALT")
         if not (0.1 <= rel <= 1000.0):
             return DENIED
         self.set_mode(FlightMode.AUTO_TAKEOFF, t)
@@ -283,10 +331,14 @@ class Commander:
     def cmd_set_mode(self, p: list[float], t: float) -> CommandResult:
         if not finite(p[0], p[1], p[2]) or not int(p[0]) & mv.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return DENIED
-        mode = FlightMode.from_px4(int(p[1]), int(p[2]))
+        mode = (self.personality.decode_set_mode(p) if self.personality is not None
+                else FlightMode.from_px4(int(p[1]), int(p[2])))
+        if mode is FlightMode.AUTO_RTL and not self.armed:
+            return DENIED
         if mode is None or mode is FlightMode.AUTO_TAKEOFF and not self.armed:
             return DENIED
         if mode is self.mode and not self.failsafe:
+            self._mode_named(p)
             return ACCEPTED
         if mode is FlightMode.OFFBOARD and (
             self.offboard.setpoint is None
@@ -296,6 +348,111 @@ class Commander:
         if mode is FlightMode.AUTO_MISSION and not self.missions.mission:
             return DENIED
         self.set_mode(mode, t)
+        self._mode_named(p)
         if mode is FlightMode.AUTO_TAKEOFF:
             self._start_ramp(t, -self._param("MIS_TAKEOFF_ALT"))
         return ACCEPTED
+
+    def _mode_named(self, p: list[float]) -> None:
+        if self.personality is not None:
+            self.personality.accepted(p)
+
+    def _named(self, name: str | None) -> None:
+        if self.personality is not None:
+            self.personality.set_requested(name)
+
+    # ---- goto, return, orbit (targets that move) -----------------------------------------------
+    def goto(self, target_ned_m: np.ndarray, t: float, yaw_rad: float | None = None) -> bool:
+        """Fly to ``target_ned_m`` and hold there (PX4 Hold, ArduPilot GUIDED); the hold target
+        moves at the cruise speed.  False if not flying."""
+        if not self.armed or self.landed and target_ned_m[2] >= self._ground_down_m() - 0.1:
+            return False
+        if self.mode is not FlightMode.AUTO_LOITER or self.goal_ned_m is None:
+            self.set_mode(FlightMode.AUTO_LOITER, t)
+        self.goal_ned_m = np.array(target_ned_m, dtype=float)
+        self._goal_t = t
+        if yaw_rad is not None and np.isfinite(yaw_rad):
+            self.hold_yaw_rad = float(yaw_rad)
+        if self.personality is not None and self.personality.requested != "GUIDED":
+            self._named("GUIDED")
+        return True
+
+    def _move_to_goal(self, t: float) -> None:
+        dt = 0.0 if self._goal_t is None else max(0.0, t - self._goal_t)
+        self._goal_t = t
+        cruise = (self.personality.cruise_speed_mps(self._param) if self.personality is not None
+                  else 5.0)
+        d = self.goal_ned_m - self.hold_ned_m
+        h = float(np.hypot(d[0], d[1]))
+        step_h = cruise * dt
+        if h > step_h:
+            d[:2] *= step_h / h
+        d[2] = float(np.clip(d[2], -GOTO_CLIMB_SPEED_MPS * dt, GOTO_CLIMB_SPEED_MPS * dt))
+        self.hold_ned_m = self.hold_ned_m + d
+
+    def _supervise_rtl(self, t: float, tr: Truth) -> None:
+        rtl_alt = (self.personality.rtl_alt_m(self._param) if self.personality is not None
+                   else 10.0)
+        down = min(float(tr.position_ned_m[2]), self._ground_down_m() - rtl_alt) \
+            if self._rtl_phase == "climb" else self.hold_ned_m[2]
+        if self._rtl_phase == "climb":
+            self.goal_ned_m = np.array([self.hold_ned_m[0], self.hold_ned_m[1], down])
+            self._goal_t = t
+            self._rtl_phase = "climbing"
+        elif self._rtl_phase == "climbing" and abs(tr.position_ned_m[2]
+                                                   - self.goal_ned_m[2]) < 0.3:
+            self.goal_ned_m = np.array([0.0, 0.0, self.goal_ned_m[2]])
+            self._rtl_phase = "return"
+        elif self._rtl_phase == "return" and float(np.hypot(
+                tr.position_ned_m[0], tr.position_ned_m[1])) < RTL_ARRIVED_M:
+            self.set_mode(FlightMode.AUTO_LAND, t)
+            self._status(mv.MAV_SEVERITY_INFO, "RTL: home reached, landing")
+
+    def _supervise_orbit(self, t: float) -> None:
+        n0, e0, radius, speed, angle = self._orbit
+        dt = 0.0 if self._goal_t is None else max(0.0, t - self._goal_t)
+        self._goal_t = t
+        angle += speed / radius * dt
+        self._orbit = (n0, e0, radius, speed, angle)
+        self.hold_ned_m = np.array([n0 + radius * np.cos(angle), e0 + radius * np.sin(angle),
+                                    self.hold_ned_m[2]])
+        self.hold_yaw_rad = float(angle + np.pi) if speed >= 0 else float(angle)
+
+    def return_to_launch(self, t: float) -> CommandResult:
+        if not self.armed:
+            return DENIED
+        if self.landed:
+            self.disarm("RTL on the ground: disarmed")
+            return ACCEPTED
+        self.set_mode(FlightMode.AUTO_RTL, t)
+        self._named("RTL")
+        return ACCEPTED
+
+    def orbit(self, center_ne_m: tuple[float, float], radius_m: float, speed_mps: float,
+              down_m: float | None, t: float) -> CommandResult:
+        if not self.armed or self.landed or not 1.0 <= abs(radius_m) <= 1000.0:
+            return DENIED
+        tr = self._truth()
+        n0, e0 = center_ne_m
+        dn, de = tr.position_ned_m[0] - n0, tr.position_ned_m[1] - e0
+        angle = float(np.arctan2(de, dn)) if np.hypot(dn, de) > 0.1 else 0.0
+        hold_down = float(tr.position_ned_m[2]) if down_m is None else float(down_m)
+        self.set_mode(FlightMode.AUTO_ORBIT, t)
+        self.hold_ned_m = np.array([n0 + radius_m * np.cos(angle),
+                                    e0 + radius_m * np.sin(angle), hold_down])
+        self._orbit = (n0, e0, float(radius_m), float(speed_mps), angle)
+        self._goal_t = t
+        self._named("GUIDED")
+        return ACCEPTED
+
+    def reboot(self) -> None:
+        """The firmware restarts: disarmed, position hold, no failsafe, nothing in flight."""
+        self.armed = False
+        self.failsafe = False
+        self.mode = FlightMode.POSCTL
+        self.goal_ned_m = None
+        self._orbit = None
+        self._touchdown_since = None
+        self.hold_ned_m = np.array(self._truth().position_ned_m, dtype=float)
+        if self.personality is not None:
+            self.personality.reset()

@@ -50,6 +50,7 @@ class _Upload:
     items: list = field(default_factory=list)
     last_request_t: float = 0.0
     retries: int = 0
+    request: str = "MISSION_REQUEST_INT"
 
 
 class StepKind(Enum):
@@ -81,6 +82,12 @@ class MissionServer:
         self.mission: list[dict] = []
         self.current = 0
         self._upload: _Upload | None = None
+        #: the item request sent first (MISSION_REQUEST after a float MISSION_ITEM)
+        self.request_message = "MISSION_REQUEST_INT"
+        #: ArduPilot: seq 0 is home (replaced by it on upload, never flown, always downloaded)
+        self.home_is_seq0 = False
+        #: MISSION_ITEM(_INT) with current = 2 (a GUIDED goto) goes here: (message, x/y scale)
+        self.on_guided_item: Callable[[object, float], None] | None = None
 
     # ---- timing: upload retries --------------------------------------------------------------
     def tick(self, t_s: float) -> None:
@@ -113,7 +120,7 @@ class MissionServer:
     def _request_item(self, t: float) -> None:
         up = self._upload
         up.last_request_t = t
-        self._emit("MISSION_REQUEST_INT", target_system=up.sysid, target_component=up.compid,
+        self._emit(up.request, target_system=up.sysid, target_component=up.compid,
                    seq=len(up.items), mission_type=0)
 
     # ---- upload ------------------------------------------------------------------------------
@@ -129,14 +136,20 @@ class MissionServer:
         if m.count > MAX_MISSION_ITEMS:
             self._ack(m, mv.MAV_MISSION_NO_SPACE)
             return
-        self._upload = _Upload(int(m.count), m.get_srcSystem(), m.get_srcComponent())
+        self._upload = _Upload(int(m.count), m.get_srcSystem(), m.get_srcComponent(),
+                               request=self.request_message)
         self._request_item(self._now_s())
 
     def on_mission_item_int(self, m, scale_float: bool = False) -> None:
+        if int(m.current) == 2 and self.on_guided_item is not None:
+            self.on_guided_item(m, 1.0 if scale_float else 1e-7)
+            return
         up = self._upload
         if up is None or int(getattr(m, "mission_type", 0)) != 0:
             self.counters["ignored_messages"] += 1
             return
+        if scale_float:
+            up.request = "MISSION_REQUEST"
         if m.seq != len(up.items):
             if m.seq > len(up.items):
                 self._request_item(self._now_s())
@@ -161,7 +174,9 @@ class MissionServer:
             return
         self.mission = up.items
         self._upload = None
-        self.current = 0
+        if self.home_is_seq0:
+            self.mission[0] = self.home_item()
+        self.current = 1 if self.home_is_seq0 and len(self.mission) > 1 else 0
         self._ack(m, mv.MAV_MISSION_ACCEPTED)
         self._status(mv.MAV_SEVERITY_INFO, f"Mission accepted: {len(self.mission)} items")
         self.emit_current()
@@ -173,17 +188,31 @@ class MissionServer:
         pass
 
     # ---- download, clear, set current ----------------------------------------------------------
+    def home_item(self) -> dict:
+        """Seq 0 of an ArduPilot mission: home, as a NAV_WAYPOINT in the global frame (AMSL)."""
+        return {"seq": 0, "frame": mv.MAV_FRAME_GLOBAL, "command": mv.MAV_CMD_NAV_WAYPOINT,
+                "current": 0, "autocontinue": 1, "param1": 0.0, "param2": 0.0, "param3": 0.0,
+                "param4": 0.0, "x": int(round(self.home.lat_deg * 1e7)),
+                "y": int(round(self.home.lon_deg * 1e7)), "z": float(self.home.alt_m)}
+
+    def download_items(self) -> list[dict]:
+        """What a download returns: the mission (ArduPilot: home at seq 0, even when empty)."""
+        if self.home_is_seq0 and not self.mission:
+            return [self.home_item()]
+        return self.mission
+
     def on_mission_request_list(self, m) -> None:
         mtype = int(getattr(m, "mission_type", 0))
-        count = len(self.mission) if mtype == mv.MAV_MISSION_TYPE_MISSION else 0
+        count = len(self.download_items()) if mtype == mv.MAV_MISSION_TYPE_MISSION else 0
         self._emit("MISSION_COUNT", target_system=m.get_srcSystem(),
                    target_component=m.get_srcComponent(), count=count, mission_type=mtype)
 
     def on_mission_request_int(self, m, as_float: bool = False) -> None:
-        if int(getattr(m, "mission_type", 0)) != 0 or not 0 <= m.seq < len(self.mission):
+        items = self.download_items()
+        if int(getattr(m, "mission_type", 0)) != 0 or not 0 <= m.seq < len(items):
             self._ack(m, mv.MAV_MISSION_INVALID_SEQUENCE, int(getattr(m, "mission_type", 0)))
             return
-        it = self.mission[m.seq]
+        it = items[m.seq]
         common = dict(target_system=m.get_srcSystem(), target_component=m.get_srcComponent(),
                       seq=m.seq, frame=it["frame"], command=it["command"],
                       current=1 if m.seq == self.current else 0,
@@ -240,12 +269,15 @@ class MissionServer:
     def progress(self, position_ned_m: np.ndarray) -> MissionStep:
         """One tick of AUTO MISSION at ``position_ned_m``: MISSION_ITEM_REACHED /
         MISSION_CURRENT as items are reached or skipped, and what to fly now."""
+        if self.home_is_seq0 and self.current == 0:
+            self._advance()
         if not self.mission or self.current >= len(self.mission):
             return MissionStep(StepKind.FINISHED)
         item = self.mission[self.current]
         cmd = item["command"]
         if cmd == mv.MAV_CMD_NAV_LAND:
             self._emit("MISSION_ITEM_REACHED", seq=self.current)
+            self._advance()  # the last leg: the mission is complete once it lands
             return MissionStep(StepKind.LAND)
         target = self.item_ned(item, position_ned_m)
         if target is None or cmd not in NAV_COMMANDS:

@@ -47,21 +47,29 @@ CAPABILITIES = (
     | mv.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
     | mv.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
     | mv.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | mv.MAV_PROTOCOL_CAPABILITY_FTP
+    | mv.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
 )
 SYS_STATUS_SENSORS = (mv.MAV_SYS_STATUS_SENSOR_3D_GYRO | mv.MAV_SYS_STATUS_SENSOR_3D_ACCEL
                       | mv.MAV_SYS_STATUS_SENSOR_3D_MAG
                       | mv.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-                      | mv.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mv.MAV_SYS_STATUS_SENSOR_BATTERY)
+                      | mv.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mv.MAV_SYS_STATUS_SENSOR_BATTERY
+                      | mv.MAV_SYS_STATUS_SENSOR_GPS | mv.MAV_SYS_STATUS_AHRS
+                      | mv.MAV_SYS_STATUS_PREARM_CHECK)
+#: the bits that fail when the estimator has no position (GPS, AHRS, pre-arm checks)
+SYS_STATUS_NEED_POSITION = (mv.MAV_SYS_STATUS_SENSOR_GPS | mv.MAV_SYS_STATUS_AHRS
+                            | mv.MAV_SYS_STATUS_PREARM_CHECK)
 
 # REQUEST_DATA_STREAM groups (MAV_DATA_STREAM_*), as ArduPilot groups its streams.
 DATA_STREAM_GROUPS: dict[int, tuple[str, ...]] = {
     1: ("SR_HIGHRES_IMU",),
-    2: ("SR_SYS_STATUS", "SR_EXT_STATE", "SR_MIS_CURRENT"),
+    2: ("SR_SYS_STATUS", "SR_EXT_STATE", "SR_MIS_CURRENT", "SR_GPS_RAW"),
     3: ("SR_SERVO_OUT",),
     4: ("SR_ACT_STATUS",),
     6: ("SR_LOCAL_POS", "SR_GLOBAL_POS"),
     10: ("SR_ATTITUDE", "SR_ATT_QUAT"),
-    12: ("SR_BATTERY", "SR_HOME"),
+    11: ("SR_VFR_HUD",),
+    12: ("SR_BATTERY", "SR_HOME", "SR_SYS_TIME", "SR_EKF_STATUS", "SR_ALTITUDE"),
 }
 MSG_TO_STREAM = {msg: name for name, (msg, _) in STREAM_PARAMS.items()}
 _I32 = (-2**31, 2**31 - 1)
@@ -103,6 +111,11 @@ class TelemetryServer:
         self._next_heartbeat = 0.0
         self._stream_rates: list[tuple[str, str, float]] = []
         self.update_stream_rates()
+        #: set by the vehicle: the personality (HEARTBEAT, AUTOPILOT_VERSION), the GPS-shaped
+        #: streams (``gps.GpsTelemetry``) and whether the estimator has a position
+        self.personality = None
+        self.extra = None
+        self.position_ok: Callable[[], bool] = lambda: True
 
     def register_commands(self, commands: CommandServer) -> None:
         commands.register(mv.MAV_CMD_SET_MESSAGE_INTERVAL, self.cmd_message_interval)
@@ -173,7 +186,7 @@ class TelemetryServer:
         }
         if name in special:
             return special[name]
-        if name in MSG_TO_STREAM:
+        if name in MSG_TO_STREAM or name in ("SYSTEM_TIME", "VFR_HUD", "GPS_RAW_INT", "ALTITUDE"):
             return lambda: self.emit_stream(name, self.state.t_s)
         return None
 
@@ -190,16 +203,25 @@ class TelemetryServer:
     # ---- messages ------------------------------------------------------------------------------
     def emit_heartbeat(self) -> None:
         c = self.commander
-        self._emit("HEARTBEAT", type=mv.MAV_TYPE_QUADROTOR, autopilot=mv.MAV_AUTOPILOT_PX4,
-                   base_mode=c.base_mode(), custom_mode=c.reported_mode.custom_mode,
+        pers = self.personality
+        autopilot = mv.MAV_AUTOPILOT_PX4 if pers is None else pers.autopilot
+        custom = (c.reported_mode.custom_mode if pers is None
+                  else pers.custom_mode(c.reported_mode))
+        self._emit("HEARTBEAT", type=mv.MAV_TYPE_QUADROTOR, autopilot=autopilot,
+                   base_mode=c.base_mode(), custom_mode=custom,
                    system_status=c.system_status(), mavlink_version=3)
 
     def emit_autopilot_version(self) -> None:
+        pers = self.personality
+        version = FLIGHT_SW_VERSION if pers is None else pers.flight_sw_version
+        vendor, product = (0, 0) if pers is None else (pers.vendor_id, pers.product_id)
         self._emit("AUTOPILOT_VERSION", capabilities=CAPABILITIES,
-                   flight_sw_version=FLIGHT_SW_VERSION, middleware_sw_version=0,
-                   os_sw_version=0, board_version=0, flight_custom_version=b"fnnsitl\x00",
+                   flight_sw_version=version, middleware_sw_version=version,
+                   os_sw_version=0, board_version=product << 16,
+                   flight_custom_version=b"fnnsitl\x00",
                    middleware_custom_version=bytes(8), os_custom_version=bytes(8),
-                   vendor_id=0, product_id=0, uid=self.system_id, uid2=bytes(18))
+                   vendor_id=vendor, product_id=product,
+                   uid=0x464E4E0000000000 | self.system_id, uid2=bytes(18))
 
     def emit_home(self) -> None:
         h = self.home
@@ -275,9 +297,10 @@ class TelemetryServer:
             rejected = cc["unsigned_rejected"] + cc["bad_signature"] + cc["replayed"]
             total = max(1, cc["frames_received"] + errors + rejected)
             sensors = SYS_STATUS_SENSORS
+            health = sensors if self.position_ok() else sensors & ~SYS_STATUS_NEED_POSITION
             self._emit(msg, onboard_control_sensors_present=sensors,
                        onboard_control_sensors_enabled=sensors,
-                       onboard_control_sensors_health=sensors, load=0,
+                       onboard_control_sensors_health=health, load=0,
                        voltage_battery=clamp_int(s.battery_reading.voltage_v * 1000, 0, 65534),
                        current_battery=clamp_int(s.battery_reading.current_a * 100, -1, 32767),
                        battery_remaining=self.battery_remaining_pct(),
@@ -300,3 +323,5 @@ class TelemetryServer:
             self.emit_home()
         elif msg == "MISSION_CURRENT":
             self.emit_mission_current()
+        elif self.extra is not None:
+            self.extra.emit_stream(msg, t)
