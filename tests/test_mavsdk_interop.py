@@ -109,3 +109,84 @@ def test_that_mavsdk_connects_reads_telemetry_params_uploads_a_mission_and_flies
                 p.destroy()
         sdk.destroy()
         transport.close()
+
+
+def test_that_mavsdk_waits_for_global_position_goes_to_returns_and_finishes_a_mission():
+    """The PX4 personality as MAVSDK's examples use it: the "wait for global position" loop
+    exits, goto_location, return_to_launch (at RTL_RETURN_ALT), a mission flown to
+    ``is_mission_finished()``, an FTP call answered within 1 s, AUTOPILOT_VERSION's fields."""
+    from interop_util import make_vehicle
+    from mavsdk.plugins.ftp import Ftp
+    from mavsdk.plugins.info import Info
+    from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
+
+    port = free_udp_port()
+    vehicle = make_vehicle("px4")
+    home = vehicle.missions.home
+    transport = open_transport(f"udpout:127.0.0.1:{port}")
+    sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    plugins = []
+
+    def near(north_m, east_m, tol_m=1.0):
+        p = vehicle.truth().position_ned_m
+        return math.hypot(p[0] - north_m, p[1] - east_m) < tol_m
+
+    try:
+        assert int(sdk.add_any_connection(f"udpin://127.0.0.1:{port}")) == 0
+        with VehicleThread(vehicle, [transport], RealTimeClock()) as runner:
+            system = sdk.first_autopilot(timeout_s=10)
+            assert system is not None
+            telemetry, action, info = Telemetry(system), Action(system), Info(system)
+            mission, ftp = Mission(system), Ftp(system)
+            plugins += [telemetry, action, info, mission, ftp]
+
+            # the standard loop: wait for a global position and a home position
+            def position_ok():
+                h = telemetry.health()
+                return h.is_global_position_ok and h.is_home_position_ok and h.is_armable
+            assert _wait_for(position_ok, 10.0)
+            version = info.get_version()
+            assert (version.flight_sw_major, version.flight_sw_minor) == (1, 14)
+            ident = info.get_product()
+            assert ident.vendor_id != 0 and ident.product_id != 0
+
+            # FTP answers (here: the directory listing) within 1 s
+            t0 = time.monotonic()
+            listing = ftp.list_directory("@PARAM")
+            assert time.monotonic() - t0 < 1.0
+            assert any("param.pck" in str(d) for d in listing.entries), listing.entries
+
+            action.arm()
+            action.takeoff()  # MIS_TAKEOFF_ALT, 2.5 m
+            assert _wait_for(lambda: abs(vehicle.truth().position_ned_m[2] + 2.5) < 0.2, 10.0)
+            lat, lon = home.ne_to_latlon(10.0, 0.0)
+            action.goto_location(lat, lon, home.alt_m + 4.0, 0.0)
+            assert _wait_for(lambda: near(10.0, 0.0)
+                             and abs(vehicle.truth().position_ned_m[2] + 4.0) < 0.3, 15.0)
+            vehicle.set_param("MPC_LAND_SPEED", 2.0)
+            action.set_return_to_launch_altitude(5.0)
+            assert vehicle.params.get("RTL_RETURN_ALT") == pytest.approx(5.0)
+            action.return_to_launch()
+            assert _wait_for(lambda: vehicle.truth().position_ned_m[2] < -4.7, 5.0)
+            assert _wait_for(lambda: not telemetry.armed(), 25.0)
+            assert near(0.0, 0.0)
+
+            # a mission to is_mission_finished()
+            items = [MissionItem(*home.ne_to_latlon(n, e), 3.0, float("nan"), True,
+                                 float("nan"), float("nan"), MissionItem.CameraAction.NONE,
+                                 float("nan"), float("nan"), 0.5, float("nan"), float("nan"),
+                                 MissionItem.VehicleAction.NONE)
+                     for n, e in ((6.0, 0.0), (6.0, 6.0))]
+            mission.upload_mission(MissionPlan(items))
+            action.arm()
+            mission.start_mission()
+            assert _wait_for(mission.is_mission_finished, 30.0)
+            assert near(6.0, 6.0)
+            assert runner.error is None
+            assert vehicle.counters["handler_errors"] == 0
+    finally:
+        for p in plugins:
+            with contextlib.suppress(Exception):
+                p.destroy()
+        sdk.destroy()
+        transport.close()

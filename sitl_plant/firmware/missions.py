@@ -281,6 +281,7 @@ class MissionServer:
             return MissionStep(StepKind.LAND)
         target = self.item_ned(item, position_ned_m)
         if target is None or cmd not in NAV_COMMANDS:
+            self._emit("MISSION_ITEM_REACHED", seq=self.current)  # done (or skipped): next
             self._advance()
             return MissionStep(StepKind.NONE)
         if cmd != mv.MAV_CMD_NAV_LOITER_UNLIM:
