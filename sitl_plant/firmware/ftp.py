@@ -63,15 +63,16 @@ class FtpServer:
         self._emit = emit
         self._params = params
         self.counters = counters
-        self._session_file: bytes | None = None
+        #: open files by session id (the client picks it; replies echo it, as ArduPilot's do)
+        self._sessions: dict[int, bytes] = {}
 
     def _files(self) -> dict[str, bytes]:
         return {PARAM_FILE: pack_params(self._params())}
 
     def _reply(self, m, req: tuple, opcode: int, data: bytes = b"", offset: int | None = None,
-               burst_complete: int = 0, session: int | None = None) -> None:
+               burst_complete: int = 0) -> None:
         seq, sess, req_op, _size, _, _, _, req_offset = req
-        payload = _HEADER.pack((seq + 1) & 0xFFFF, sess if session is None else session, opcode,
+        payload = _HEADER.pack((seq + 1) & 0xFFFF, sess, opcode,
                                len(data), req_op, burst_complete, 0,
                                req_offset if offset is None else offset) + data
         self._emit("FILE_TRANSFER_PROTOCOL", target_network=0,
@@ -84,7 +85,7 @@ class FtpServer:
     def on_file_transfer_protocol(self, m) -> None:
         raw = bytes(m.payload)
         req = _HEADER.unpack(raw[:_HEADER.size])
-        _seq, _sess, op, size, _, _, _, offset = req
+        _seq, session, op, size, _, _, _, offset = req
         data = raw[_HEADER.size:_HEADER.size + min(size, DATA_MAX)]
         if op == OP_OPEN_RO:
             path = data.split(b"\x00", 1)[0].decode("ascii", "replace").split("?", 1)[0]
@@ -92,10 +93,10 @@ class FtpServer:
             if content is None:
                 self._nak(m, req, ERR_FILE_NOT_FOUND)
                 return
-            self._session_file = content
-            self._reply(m, req, OP_ACK, struct.pack("<I", len(content)), offset=0, session=0)
+            self._sessions[session] = content
+            self._reply(m, req, OP_ACK, struct.pack("<I", len(content)), offset=0)
         elif op in (OP_READ, OP_BURST_READ):
-            f = self._session_file
+            f = self._sessions.get(session)
             if f is None:
                 self._nak(m, req, ERR_INVALID_SESSION)
                 return
@@ -122,8 +123,11 @@ class FtpServer:
             else:
                 body = b"".join(e.encode() + b"\x00" for e in entries[offset:])[:DATA_MAX]
                 self._reply(m, req, OP_ACK, body)
-        elif op in (OP_TERMINATE, OP_RESET):
-            self._session_file = None
+        elif op == OP_TERMINATE:
+            self._sessions.pop(session, None)
+            self._reply(m, req, OP_ACK)
+        elif op == OP_RESET:
+            self._sessions.clear()
             self._reply(m, req, OP_ACK)
         else:
             self._nak(m, req, ERR_UNKNOWN_COMMAND if op not in range(6, 16) else ERR_FAIL)

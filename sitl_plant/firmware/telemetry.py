@@ -298,6 +298,8 @@ class TelemetryServer:
             total = max(1, cc["frames_received"] + errors + rejected)
             sensors = SYS_STATUS_SENSORS
             health = sensors if self.position_ok() else sensors & ~SYS_STATUS_NEED_POSITION
+            # no fence, so never breached: healthy, as ArduPilot reports an absent fence
+            health |= mv.MAV_SYS_STATUS_GEOFENCE
             self._emit(msg, onboard_control_sensors_present=sensors,
                        onboard_control_sensors_enabled=sensors,
                        onboard_control_sensors_health=health, load=0,
