@@ -26,7 +26,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 PACKAGES = ("core", "links", "sitl_plant", "fnn", "gcs")
 GROUND_MODULES = ("station", "estimator", "trajectory", "mission")
-FNN_RUNTIME = ("controller", "flight", "hierarchy", "pid", "mixer", "adaptation")
+FNN_RUNTIME = ("flight", "hierarchy", "pid", "mixer", "adaptation")
 
 
 @dataclass(frozen=True)
@@ -86,7 +86,7 @@ def _imports_in(text: str, module: str, is_package: bool = False) -> list[Import
                 base_name = ".".join(base + ([node.module] if node.module else []))
             else:
                 base_name = node.module or ""
-            for alias in node.names:  # `from gcs import cmd_fly` imports the module gcs.cmd_fly
+            for alias in node.names:  # `from gcs.cli import fly` imports the module gcs.cli.fly
                 full = f"{base_name}.{alias.name}"
                 found.append(Import(_resolve(full if full in MODULES else base_name),
                                     node.lineno, module_level, typing_only))
@@ -156,12 +156,8 @@ def _in_package(pkg: str) -> list[str]:
 
 
 def ground_side() -> list[str]:
-    """``gcs.ground.*`` and, where they are not moved there yet, the four ground modules."""
-    mods = [m for m in MODULES if m == "gcs.ground" or m.startswith("gcs.ground.")]
-    for name in GROUND_MODULES:
-        if f"gcs.ground.{name}" not in MODULES:
-            mods.append(f"gcs.{name}")
-    return mods
+    """``gcs.ground`` and every module in it (the four named ones must be there)."""
+    return [m for m in MODULES if m == "gcs.ground" or m.startswith("gcs.ground.")]
 
 
 def fnn_runtime() -> list[str]:
@@ -174,18 +170,19 @@ def test_that_the_walk_finds_every_package_and_the_named_modules():
     for pkg in PACKAGES:
         assert pkg in MODULES, f"{pkg}/__init__.py not found"
         assert len(_in_package(pkg)) > 1
-    for m in ground_side() + fnn_runtime():
+    for m in [f"gcs.ground.{name}" for name in GROUND_MODULES] + fnn_runtime():
         assert m in MODULES, f"{m}: no such module"
 
 
 def test_that_the_walk_sees_module_level_lazy_and_relative_imports():
     # references the walk must reproduce: the codec's pymavlink import, the CLI's commands,
-    # and a lazy import inside a function (``gcs demo`` loads gcs.demo when it runs)
+    # and a lazy import inside a function (``gcs demo`` loads gcs.studies.demo when it runs)
     codec = {(i.target, i.module_level) for i in IMPORTS["links.mavlink"]}
     assert any(t.startswith("pymavlink") and level for t, level in codec)
     cli = {(i.target, i.module_level) for i in IMPORTS["gcs.cli"]}
-    assert ("gcs.cmd_fly", True) in cli
-    assert ("gcs.demo", False) in cli
+    assert ("gcs.cli.fly", True) in cli
+    demo = {(i.target, i.module_level) for i in IMPORTS["gcs.cli.demo"]}
+    assert ("gcs.studies.demo", False) in demo
     # relative imports, on a module a.x.m (with modules a.x.b, a.x.c and a.e)
     saved = dict(MODULES)
     try:

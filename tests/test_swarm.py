@@ -8,15 +8,14 @@ from pathlib import Path
 import pytest
 
 from gcs.cli import main
-from gcs.fly import FlyOptions, fly
-from gcs.fly_swarm import (
-    fly_swarm,
+from gcs.flight import FlyOptions, fly, fly_swarm
+from gcs.flight.swarm import (
     load_swarm,
     shifted,
     swarm_from_mission,
     without_wall_clock,
 )
-from gcs.mission import MissionError, load_mission
+from gcs.ground.mission import MissionError, load_mission
 
 SHORT = str(Path(__file__).parent / "data" / "short-hop.yaml")
 SWARM = "configs/swarms/three-hops.yaml"
@@ -30,13 +29,13 @@ def test_that_each_vehicle_of_a_three_vehicle_swarm_flies_as_it_does_alone():
     for craft, entry in zip(swarm.crafts, entries, strict=True):
         (solo,) = fly_swarm([entry], opts).crafts
         assert without_wall_clock(craft.metrics) == without_wall_clock(solo.metrics)
-        assert craft.rows[-1]["truth_position_ned_m"].tolist() == (
-            solo.rows[-1]["truth_position_ned_m"].tolist())
+        assert craft.recorder.field("truth_position_ned_m")[-1].tolist() == (
+            solo.recorder.field("truth_position_ned_m")[-1].tolist())
     # the vehicles flew: airborne, 3 m apart, and with different noise (own seeds)
-    east = [c.rows[-1]["truth_position_ned_m"][1] for c in swarm.crafts]
+    east = [c.recorder.field("truth_position_ned_m")[-1][1] for c in swarm.crafts]
     assert east == pytest.approx([0.0, 3.0, 6.0], abs=0.3)
-    assert all(c.rows[-1]["truth_position_ned_m"][2] < -0.5 for c in swarm.crafts)
-    est = [c.rows[-1]["estimate_position_ned_m"][0] for c in swarm.crafts]
+    assert all(c.recorder.field("truth_position_ned_m")[-1][2] < -0.5 for c in swarm.crafts)
+    est = [c.recorder.field("estimate_position_ned_m")[-1][0] for c in swarm.crafts]
     assert len(set(est)) == 3
     # vehicle 1 of a swarm is the vehicle ``gcs fly`` flies
     one = fly(FlyOptions(mission=SHORT, write_records=False, seed=5, stop_after_s=5.0))
@@ -90,7 +89,7 @@ def test_that_bad_swarm_arguments_exit_2(capsys, argv):
 @pytest.mark.realtime
 @pytest.mark.parametrize("layout", ["embedded", "processes"])
 def test_that_the_swarm_benchmark_flies_two_vehicles_in_real_time_for_a_second(layout):
-    from gcs.bench_swarm import run_once
+    from gcs.bench.swarm import run_once
 
     r = run_once(2, seconds=1.0, layout=layout)
     assert r["count"] == 2 and r["zenoh_samples"] > 20  # ~50 per vehicle-second

@@ -1,0 +1,95 @@
+"""The ``gcs`` command line: the composition root of the project.
+
+One module per command (``gcs/cli/<command>.py``), registered here.  A command module imports
+only typer, the standard library and ``core`` at its top; what a command needs (the plant, the
+controllers, zenoh, matplotlib...) it imports inside its function, so ``gcs --help`` and a
+command's ``--help`` load none of it.
+
+Errors that mean bad input (``core.errors.BAD_INPUT_ERRORS``: every domain's bad-input error
+subclasses ``core.errors.BadInput``) print one line and exit 2; anything else unexpected exits 1.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+
+import typer
+
+from core.errors import BAD_INPUT_ERRORS
+from gcs import errors as gcs_errors
+from gcs.cli import (
+    bench,
+    demo,
+    evaluate,
+    fly,
+    fly_swarm,
+    latency,
+    link,
+    monitor,
+    plant,
+    report,
+    sitl,
+    sweep,
+    train,
+    vehicle,
+)
+
+app = typer.Typer(
+    name="gcs",
+    help="fnn-gcs: ground station, SITL quad-rotor and emulated link.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=False,
+    rich_markup_mode=None,  # click's plain help: rendering it with rich costs ~0.13 s
+)
+app.add_typer(plant.app, name="plant")
+app.add_typer(bench.app, name="bench")
+app.command("fly")(fly.fly_command)
+app.command("fly-swarm")(fly_swarm.fly_swarm_command)
+app.command("link")(link.link)
+app.command("latency")(latency.latency)
+app.command("status")(vehicle.status)
+app.add_typer(vehicle.params_app, name="params")
+app.command("report")(report.report)
+app.command("sitl")(sitl.sitl)
+app.command("monitor")(monitor.monitor)
+app.command("zenoh-router")(monitor.zenoh_router)
+app.command("train")(train.train)
+app.command("eval")(evaluate.eval_command)
+app.command("sweep")(sweep.sweep_command)
+app.command("demo")(demo.demo)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``gcs`` console script."""
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    args = sys.argv[1:] if argv is None else list(argv)
+    if args and not {"--help", "-h"} & set(args):
+        # a first run's numba compile says so on stderr (help needs no numba: not loaded then)
+        from core import compile_notice
+
+        compile_notice.install()
+    try:
+        app(args=args, standalone_mode=False)
+    except typer.Exit as exc:
+        return exc.exit_code
+    except typer.Abort:
+        print("gcs: aborted", file=sys.stderr)
+        return 1
+    except Exception as exc:
+        if isinstance(exc, BAD_INPUT_ERRORS):
+            print(f"gcs: error: {exc}", file=sys.stderr)
+            return 2
+        if isinstance(exc, gcs_errors.GcsError):
+            print(f"gcs: error: {exc}", file=sys.stderr)
+            return 1
+        # typer's (vendored click) usage errors carry their own message and exit code (2)
+        if hasattr(exc, "format_message") and isinstance(getattr(exc, "exit_code", None), int):
+            print(f"gcs: error: {exc.format_message()}".splitlines()[0], file=sys.stderr)
+            return exc.exit_code
+        raise
+    return 0
+
+
+__all__ = ["app", "main"]
