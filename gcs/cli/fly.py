@@ -50,6 +50,11 @@ def fly_command(
     plots: PlotMode = typer.Option(PlotMode.BACKGROUND, "--plots",
                                    help="draw the run's plots: in a detached child after the "
                                    "flight (background), before returning (inline), or not"),
+    autopilot: str = typer.Option("px4", "--autopilot", help="the embedded vehicle's "
+                                  "personality: px4 or ardupilot (Copter)"),
+    gps_telemetry: bool = typer.Option(False, "--gps-telemetry/--no-gps-telemetry",
+                                       help="the embedded vehicle also sends GPS_RAW_INT, "
+                                       "VFR_HUD, SYSTEM_TIME, ... (for pymavlink's tools)"),
 ) -> None:
     """Fly MISSION and print its metrics (with --json, one JSON object on the last line).
 
@@ -100,7 +105,7 @@ def fly_command(
             predict=predict, latency_ms=latency_ms, sensor_noise=sensor_noise,
             compensated=compensated, onboard=onboard,
             controller_file=controller_file, save_adapted=save_adapted, telemetry=telemetry,
-            on_tick=on_tick, plots=plots,
+            on_tick=on_tick, plots=plots, autopilot=autopilot, gps_telemetry=gps_telemetry,
         )
         result = fly(opts)
     finally:

@@ -42,6 +42,8 @@ def sitl(
                                         "attitude controller)"),
     controller_file: Path = typer.Option(None, "--controller-file",
                                          help="with --onboard fnn: a weights file"),
+    autopilot: str = typer.Option("px4", "--autopilot", help="personality: px4 or ardupilot "
+                                  "(Copter: its modes, seq 0 = home, relative takeoff)"),
 ) -> None:
     """Run the SITL quad-rotor with its MAVLink endpoint (PX4-style modes, see docs/VEHICLE.md)."""
     import contextlib
@@ -82,7 +84,7 @@ def sitl(
     fleet = [build_vehicle(model.value, vehicle, sysid + k, compid, key, parse_home(home), seed,
                            offboard_on_setpoint=offboard_on_setpoint, sensor_noise=sensor_noise,
                            wind=wind_cfg, start_east_m=k * spacing_m, onboard=onboard,
-                           controller_file=controller_file)
+                           controller_file=controller_file, autopilot=autopilot)
              for k in range(count)]
     base_urls = list(mavlink) if mavlink else list(
         DEFAULT_URLS if count == 1 else DEFAULT_FLEET_URLS)

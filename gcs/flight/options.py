@@ -63,6 +63,11 @@ class FlyOptions:
     #: attitude loop when the ground flies fnn / fnn-static, else the cascaded PID
     onboard: OnboardName = OnboardName.AUTO
     plots: PlotMode = PlotMode.INLINE
+    #: the embedded vehicle's personality: px4 or ardupilot (sitl_plant.firmware.personality)
+    autopilot: str = "px4"
+    #: the embedded vehicle also sends its GPS-shaped streams (GPS_RAW_INT, VFR_HUD, ...): off by
+    #: default, so a link profile's byte budget (and the behaviour pin) is as before
+    gps_telemetry: bool = False
 
 
 def _member(enum: type[StrEnum], value: object, option: str, what: str) -> StrEnum:
@@ -75,6 +80,11 @@ def _member(enum: type[StrEnum], value: object, option: str, what: str) -> StrEn
 
 def validate_options(opts: FlyOptions) -> FlyOptions:
     """``opts`` with its choices as enum members; :class:`BadInputError` names a bad one."""
+    from sitl_plant.firmware.personality import PERSONALITIES
+
+    if opts.autopilot not in PERSONALITIES:
+        raise BadInputError(f"--autopilot: unknown autopilot {opts.autopilot!r}; choose "
+                            f"{', '.join(PERSONALITIES)}")
     opts = replace(
         opts,
         mode=_member(ControlMode, opts.mode, "--mode", "mode"),

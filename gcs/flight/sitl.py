@@ -136,8 +136,15 @@ def build_vehicle(model: str = "full", vehicle_file: Path | None = None, sysid: 
                   realtime_signing: bool = True, offboard_on_setpoint: bool = False,
                   sensor_noise: bool = True, wind: dict | None = None,
                   start_east_m: float = 0.0, onboard: OnboardName | str = "pid",
-                  controller_file: Path | None = None) -> Vehicle:
-    """The vehicle ``gcs sitl`` runs (also used by tests and other commands)."""
+                  controller_file: Path | None = None, autopilot: str = "px4",
+                  gps_streams: bool = True) -> Vehicle:
+    """The vehicle ``gcs sitl`` runs (also used by tests and other commands): by default a
+    drop-in PX4 SITL with its GPS-shaped streams on and SYSTEM_TIME from the wall clock."""
+    from sitl_plant.firmware.personality import PERSONALITIES
+
+    if autopilot not in PERSONALITIES:
+        raise BadInputError(f"--autopilot: unknown autopilot {autopilot!r}; choose "
+                            f"{', '.join(PERSONALITIES)}")
     if not 1 <= sysid <= 255:
         raise BadInputError(f"--sysid: must be 1..255, got {sysid}")
     if not 1 <= compid <= 255:
@@ -148,13 +155,15 @@ def build_vehicle(model: str = "full", vehicle_file: Path | None = None, sysid: 
         kw = dict(home_lat_deg=home[0], home_lon_deg=home[1], home_alt_m=home[2])
     config = VehicleConfig(model=model, system_id=sysid, component_id=compid,
                            signing_key=signing_key, offboard_on_setpoint=offboard_on_setpoint,
-                           sensor_noise=sensor_noise, start_east_m=start_east_m, **kw)
+                           sensor_noise=sensor_noise, start_east_m=start_east_m,
+                           autopilot=autopilot, gps_streams=gps_streams, **kw)
     clock_for_signing = RealTimeClock().wall_time_s if realtime_signing else None
     # a vehicle's streams depend on the seed and its sysid only (not on how many run)
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(sysid,)))
     return Vehicle(params, make_onboard_controller(model, params, onboard, controller_file),
                    config, rng=rng,
-                   signing_time_s=clock_for_signing, wind_factory=wind_factory_with(wind))
+                   signing_time_s=clock_for_signing, wind_factory=wind_factory_with(wind),
+                   unix_time_s=clock_for_signing)
 
 
 def write_loop_report(path: Path, count: int, t_end_s: float, loop_s: float,

@@ -174,7 +174,9 @@ class EmbeddedWorld:
             start = mission.start_ned_m
             config = VehicleConfig(model=opts.plant, system_id=sysid,
                                    sensor_noise=opts.sensor_noise,
-                                   start_north_m=float(start[0]), start_east_m=float(start[1]))
+                                   start_north_m=float(start[0]), start_east_m=float(start[1]),
+                                   autopilot=getattr(opts, "autopilot", "px4"),
+                                   gps_streams=getattr(opts, "gps_telemetry", False))
             vehicles.append(Vehicle(params, onboard, config,
                                     rng=np.random.default_rng(vehicle_seed),
                                     wind_factory=lambda *args, w=wind: w))

@@ -38,6 +38,9 @@ log = logging.getLogger(__name__)
 
 #: PX4 custom mode of OFFBOARD (main mode 6 in bits 16-23), as the SITL vehicle reports it
 PX4_OFFBOARD_MAIN = 6
+#: ArduPilot Copter's GUIDED (mode 4): where it takes setpoints, as PX4 does in OFFBOARD
+ARDUPILOT_GUIDED = 4
+MAV_AUTOPILOT_ARDUPILOTMEGA = 3
 COMMAND_RETRY_S = 0.5
 TOUCHDOWN_ALT_M = 0.05
 GCS_SYSTEM_ID = 255
@@ -90,6 +93,7 @@ class GroundStation:
         self.finished = False
         self.heartbeat_seen = False
         self.armed = False
+        self.autopilot: int | None = None
         self.offboard = False
         self.failsafe_events = 0
         self.statustexts: list[str] = []
@@ -131,7 +135,10 @@ class GroundStation:
             if msg.get_srcComponent() == self.config.target_component:
                 self.heartbeat_seen = True
                 self.armed = bool(msg.base_mode & mv.MAV_MODE_FLAG_SAFETY_ARMED)
-                self.offboard = ((msg.custom_mode >> 16) & 0xFF) == PX4_OFFBOARD_MAIN
+                self.autopilot = int(msg.autopilot)
+                self.offboard = (msg.custom_mode == ARDUPILOT_GUIDED
+                                 if self.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA
+                                 else ((msg.custom_mode >> 16) & 0xFF) == PX4_OFFBOARD_MAIN)
         elif kind == "COMMAND_ACK":
             self.acks[int(msg.command)] = int(msg.result)
             if msg.result == mv.MAV_RESULT_ACCEPTED:
@@ -209,9 +216,11 @@ class GroundStation:
                 if not self.armed:
                     self._command_long(out, now_s, mv.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
                 elif not self.offboard:
+                    ardupilot = self.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA
                     self._command_long(out, now_s, mv.MAV_CMD_DO_SET_MODE,
                                        float(mv.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED),
-                                       float(PX4_OFFBOARD_MAIN), 0.0)
+                                       float(ARDUPILOT_GUIDED if ardupilot
+                                             else PX4_OFFBOARD_MAIN), 0.0)
             if self.armed and self.offboard:
                 start = np.array([pos[0], pos[1], m.start_ned_m[2]])
                 self._profile = LegProfile(

@@ -268,7 +268,9 @@ class Commander:
             self.failsafe = False
             self._touchdown_since = None
             self._status(mv.MAV_SEVERITY_INFO, "Setpoints regained, failsafe cleared")
-        if (self.offboard_on_setpoint and self.armed
+        guided = self.personality is not None and self.personality.requested == "GUIDED"
+        if ((self.offboard_on_setpoint or guided and self.goal_ned_m is None
+             and self.mode is FlightMode.AUTO_LOITER) and self.armed
                 and self.mode in (FlightMode.POSCTL, FlightMode.AUTO_LOITER)):
             self.set_mode(FlightMode.OFFBOARD, t)
 
