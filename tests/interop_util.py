@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 
-from gcs.cmd_sitl import make_onboard_controller
+from gcs.flight.sitl import make_onboard_controller
 from links.clock import RealTimeClock
 from links.transport import open_transport
 from sitl_plant.params import load_vehicle
