@@ -94,7 +94,7 @@ OTHER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("MPC_LAND_SPEED", 0.7, 0.1, 5.0, "landing descent speed, m/s"),
     ParamSpec("MIS_TAKEOFF_ALT", 2.5, 0.2, 100.0, "default takeoff altitude above home, m"),
     ParamSpec("NAV_ACC_RAD", 0.5, 0.05, 50.0, "mission waypoint acceptance radius, m"),
-    ParamSpec("BAT_CAPACITY", 2200.0, 10.0, 100000.0, "battery capacity, mAh"),
+    ParamSpec("BAT_CAPACITY", 6000.0, 10.0, 100000.0, "battery capacity, mAh"),
 )
 
 

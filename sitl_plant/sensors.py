@@ -154,7 +154,8 @@ class BatteryConfig:
 
     rate_hz: Pos = 10.0
     n_cells: Annotated[int, Field(gt=0)] = 3
-    capacity_mah: Pos = 2200.0
+    #: a 3S 6000 mAh pack: hovers 13 min to empty (10 min leave 23 %), docs/VEHICLE.md
+    capacity_mah: Pos = 6000.0
     internal_resistance_ohm: NonNeg = 0.045
     initial_charge_fraction: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False,
                                                     strict=True)] = 1.0
