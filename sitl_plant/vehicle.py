@@ -57,6 +57,7 @@ from sitl_plant.firmware.commander import (
     FlightMode,
 )
 from sitl_plant.firmware.commands import CommandServer
+from sitl_plant.firmware.estimation import EstimatorConfig, OnboardEstimator
 from sitl_plant.firmware.ftp import FtpServer
 from sitl_plant.firmware.geo import EARTH_RADIUS_M, Home
 from sitl_plant.firmware.gps import (
@@ -174,6 +175,8 @@ class VehicleConfig:
     #: (GPS_RAW_INT, VFR_HUD, SYSTEM_TIME, ALTITUDE, the estimator status) start off, their
     #: SR_* rates 0, so the link's byte budget is as before; ``gcs sitl`` turns them on
     gps_streams: bool = False
+    #: the on-board estimator the vehicle's own loops fly on (sitl_plant.firmware.estimation)
+    estimator: EstimatorConfig = EstimatorConfig()
     #: SYSTEM_TIME's Unix time at boot when no wall clock is injected
     boot_unix_s: float = 1_767_225_600.0
 
@@ -310,6 +313,8 @@ class Vehicle:
         self.sensors = SensorSuite(imu, mocap, motor, battery, params, self.rng,
                                    self._truth.velocity_ned_mps)
         self._sample_sensors()  # every reading exists from t = 0
+        self.estimator = OnboardEstimator(c.estimator, params.gravity_mps2)
+        self._update_estimator()
         self.telemetry = TelemetryServer(
             emit, self.param_server, self.commander, self.sensors, self, self.codec.counters,
             home, c.system_id, c.heartbeat_rate_hz, self.tick_s, self.missions.emit_current)
@@ -362,14 +367,14 @@ class Vehicle:
     def position_ok(self) -> bool:
         """Whether the on-board estimate has an absolute position (a GPS 3D fix)."""
         r = self.gps_telemetry.gps.reading
-        return r is not None and r.fix_type >= 3
+        return r is not None and r.fix_type >= 3 and self.estimator.health()[0]
 
     def estimator_health(self) -> tuple[int, float, float]:
         """ESTIMATOR_STATUS / EKF_STATUS_REPORT: (flags, horizontal and vertical accuracy m)."""
         if not self.position_ok():
             return ESTIMATOR_NO_POSITION_FLAGS, 99.0, 99.0
-        g = self.config.gps
-        return ESTIMATOR_HEALTHY_FLAGS, g.sigma_h_m, g.sigma_v_m
+        m = self.config.mocap
+        return ESTIMATOR_HEALTHY_FLAGS, m.position_noise_m, m.position_noise_m
 
     def reboot(self) -> None:
         """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: the firmware restarts (disarmed, position hold,
@@ -564,6 +569,7 @@ class Vehicle:
         self._ticks += 1
         self._truth = self._plant_truth()
         self._sample_sensors()
+        self._update_estimator()
         self.gps_telemetry.sample(self.t_s, self._truth)
         self.telemetry.tick(self.t_s)
 
@@ -571,17 +577,14 @@ class Vehicle:
         self.sensors.sample(self.t_s, self._truth, self.volts, self.tick_s,
                             self.plant.params.gravity_mps2)
 
+    def _update_estimator(self) -> None:
+        s = self.sensors
+        self.estimator.update(self.t_s, s.imu_reading, s.mocap_reading,
+                              s.motor_speed_reading.motor_speed_rad_s)
+
     def _estimate(self, t: float) -> StateEstimate:
-        tr = self._truth  # fresh arrays every tick (Plant.truth builds them)
-        return StateEstimate(
-            t_s=t,
-            position_ned_m=tr.position_ned_m,
-            velocity_ned_mps=tr.velocity_ned_mps,
-            quaternion=tr.quaternion,
-            euler_rad=tr.euler_rad,
-            rates_frd_rad_s=tr.rates_frd_rad_s,
-            motor_speed_rad_s=tr.motor_speed_rad_s,
-        )
+        """What the on-board loops fly on: the on-board estimator's state (from the sensors)."""
+        return self.estimator.estimate(t)
 
     def _motor_command(self, t: float) -> np.ndarray:
         vmax = self.plant.params.max_motor_voltage_v
