@@ -7,7 +7,8 @@ ticks of ``1 / onboard_rate_hz`` (default 250 Hz), each tick integrating the phy
 them with transports and a real-time clock.  Nothing here reads the wall clock.
 
 Modes are reported as PX4 does (autopilot MAV_AUTOPILOT_PX4, custom_mode = main << 16 | sub << 24)
-so that MAVSDK decodes them; setpoints drive the vehicle in OFFBOARD mode.  The on-board
+so that MAVSDK decodes them, or as ArduPilot Copter (``autopilot="ardupilot"``); setpoints
+drive the vehicle in OFFBOARD mode.  The on-board
 controller (``core.protocols.OnboardController``) is injected; without one only motor
 setpoints (and disarmed idling) are possible.  See docs/VEHICLE.md for the full interface.
 
@@ -16,9 +17,10 @@ GLOBAL_POSITION_INT and ATTITUDE(_QUATERNION) report the motion-capture sensor, 
 ATTITUDE's body rates the IMU (noise + bias, specific force), ACTUATOR_OUTPUT_STATUS the motor
 speed sensor, SYS_STATUS / BATTERY_STATUS the battery model.  Each sensor has its own Generator
 spawned from the injected one; ``VehicleConfig.sensor_noise=False`` zeroes every noise and bias,
-so the telemetry equals the truth at each sensor's sample instant.  The on-board loops (the
-injected controller, supervision, missions) read the ground truth, not the sensors: a SITL
-short-cut for the estimator a real autopilot would run, documented in docs/VEHICLE.md.
+so the telemetry equals the truth at each sensor's sample instant.  The injected controller
+flies on the on-board estimator (``sitl_plant.firmware.estimation``: IMU + motion capture,
+never the truth); supervision (touchdown, waypoint acceptance) still reads the truth.
+``VehicleConfig.autopilot`` picks the personality (PX4 or ArduPilot Copter).
 
 The firmware is a set of services (``sitl_plant.firmware``: link, commands, commander, offboard,
 params, missions, telemetry, sensing) that this class composes with the physics step and the

@@ -25,6 +25,15 @@ others through explicit callables handed in at construction, never through the w
   parameters, SET_MESSAGE_INTERVAL, REQUEST_DATA_STREAM, REQUEST_MESSAGE) and the messages'
   content, read from a ``TelemetrySource``.
 * ``sensing.SensorSuite``: the sensors fed once per on-board tick from the truth.
+* ``estimation.OnboardEstimator``: the complementary filter the on-board loops fly on (IMU +
+  motion capture, gyro-bias estimate), and its health.
+* ``gps``: the GPS receivers and the GPS-shaped messages (GPS_RAW_INT, GPS2_RAW, VFR_HUD,
+  SYSTEM_TIME, ALTITUDE, ESTIMATOR_STATUS / EKF_STATUS_REPORT).
+* ``personality.Personality``: PX4 or ArduPilot Copter (HEARTBEAT autopilot and modes,
+  takeoff altitude, seq 0 = home, parameter names, AUTOPILOT_VERSION fields).
+* ``guided.Guided``: goto (DO_REPOSITION, GUIDED MISSION_ITEM, SET_POSITION_TARGET_GLOBAL_INT),
+  return, orbit, land start, speed, reboot.
+* ``ftp.FtpServer``: read-only MAVFTP serving ``@PARAM/param.pck``; PARAM_EXT refused.
 
 Time is always passed in (``t_s`` arguments or a ``now_s`` callable); nothing here reads a clock.
 Counters live in one ``dict[str, int]`` shared by the services (each increments its own names),
