@@ -343,6 +343,8 @@ class Vehicle:
             self.params.set(name, 0.0)
         if "SYSID_THISMAV" in self.params:
             self.params.set("SYSID_THISMAV", c.system_id)
+        if "MPC_THR_HOVER" in self.params:  # PX4's hover thrust: the hover voltage's share
+            self.params.set("MPC_THR_HOVER", params.hover_voltage_v / params.max_motor_voltage_v)
         self.telemetry.update_stream_rates()
 
     def _register(self) -> None:

@@ -157,3 +157,36 @@ def test_that_the_heartbeat_says_which_autopilot(autopilot, ap_id, boot_custom):
     g.v.advance(0.01)
     hb = [m for f in g.v.outgoing() for m in g.codec.decode(f) if m.get_type() == "HEARTBEAT"]
     assert hb and hb[0].autopilot == ap_id and hb[0].custom_mode == boot_custom
+
+
+def test_that_orbit_and_global_setpoints_fly_where_they_say():
+    """DO_ORBIT flies its circle; SET_POSITION_TARGET_GLOBAL_INT is a goto (ArduPilot GUIDED).
+    References: the commanded centre / radius / target, against the truth."""
+    from interop_util import make_vehicle
+
+    g = Ground("ardupilot")
+    g.v = make_vehicle("ardupilot")
+    home = g.v.missions.home
+    g.command(mv.MAV_CMD_DO_SET_MODE, 1.0, 4.0)
+    g.command(mv.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+    assert g.command(mv.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 4.0)[0] == mv.MAV_RESULT_ACCEPTED
+    g.v.advance(8.0)
+    assert abs(g.v.truth().position_ned_m[2] + 4.0) < 0.1
+    lat, lon = home.ne_to_latlon(0.0, 0.0)
+    result, _ = g.command(34, 3.0, 1.0, 0, float("nan"), lat, lon, home.alt_m + 4.0)
+    assert result == mv.MAV_RESULT_ACCEPTED
+    g.v.advance(5.0)
+    radii = []
+    for _ in range(40):
+        g.v.advance(0.25)
+        p = g.v.truth().position_ned_m
+        radii.append(np.hypot(p[0], p[1]))
+    assert np.abs(np.array(radii) - 3.0).max() < 0.3
+    lat, lon = home.ne_to_latlon(-6.0, 4.0)
+    g.send("SET_POSITION_TARGET_GLOBAL_INT", time_boot_ms=0, target_system=1, target_component=1,
+           coordinate_frame=6, type_mask=0b0000111111111000, lat_int=round(lat * 1e7),
+           lon_int=round(lon * 1e7), alt=5.0, vx=0, vy=0, vz=0, afx=0, afy=0, afz=0, yaw=0,
+           yaw_rate=0)
+    g.v.advance(8.0)
+    np.testing.assert_allclose(g.v.truth().position_ned_m, [-6.0, 4.0, -5.0], atol=0.2)
+    assert g.v.personality.mode_name(g.v.mode) == "GUIDED"
