@@ -49,8 +49,10 @@ from core.rotations import quat_to_euler_scalar
 from core.setpoints import MotorTarget
 from core.vehicle import VehicleParams
 from links import mavlink as mv
+from links.signing_state import SigningState
 from sitl_plant import kernels
 from sitl_plant.errors import PlantConfigError
+from sitl_plant.firmware import guard
 from sitl_plant.firmware.commander import (
     FORCE_DISARM_MAGIC,
     GROUND_TOLERANCE_M,
@@ -59,6 +61,7 @@ from sitl_plant.firmware.commander import (
     FlightMode,
 )
 from sitl_plant.firmware.commands import CommandServer
+from sitl_plant.firmware.control import ControlOwner
 from sitl_plant.firmware.estimation import EstimatorConfig, OnboardEstimator
 from sitl_plant.firmware.ftp import FtpServer
 from sitl_plant.firmware.geo import EARTH_RADIUS_M, Home
@@ -70,11 +73,15 @@ from sitl_plant.firmware.gps import (
     GpsTelemetry,
 )
 from sitl_plant.firmware.guided import Guided
+from sitl_plant.firmware.limits import SetpointLimits
 from sitl_plant.firmware.link import Link
+from sitl_plant.firmware.mission_check import item_problem
 from sitl_plant.firmware.missions import MISSION_MAX_RETRIES, MISSION_RETRY_S, MissionServer
 from sitl_plant.firmware.offboard import Offboard
 from sitl_plant.firmware.params import ParamServer
 from sitl_plant.firmware.personality import PERSONALITIES, make_personality
+from sitl_plant.firmware.ranges import field_problem, vehicle_problem
+from sitl_plant.firmware.ratelimit import RateLimiter
 from sitl_plant.firmware.sensing import SENSOR_STREAMS, SensorSuite
 from sitl_plant.firmware.telemetry import (
     CAPABILITIES,
@@ -157,6 +164,9 @@ class VehicleConfig:
     home_lon_deg: float = 8.545594
     home_alt_m: float = 488.0
     signing_key: bytes | None = None
+    #: with a key: the file keeping the signing timestamps across restarts
+    #: (``links.signing_state``); None keeps them in memory only
+    signing_state_path: str | None = None
     #: armed in POSCTL / LOITER, a fresh setpoint switches to OFFBOARD (for simple GCS loops)
     offboard_on_setpoint: bool = False
     heartbeat_rate_hz: float = 1.0
@@ -234,6 +244,11 @@ VEHICLE_COUNTERS = (
     "controller_fault",
     "failsafe_events",
     "mission_items_received",
+    "state_faults",
+    "mission_items_refused",
+    "rate_limited",
+    "rx_budget_dropped",
+    "foreign_control",
 )
 
 
@@ -263,11 +278,16 @@ class Vehicle:
         self._substeps = max(1, int(round(ratio)))
         self.physics_dt_s = 1.0 / c.physics_rate_hz
         self.tick_s = self._substeps * self.physics_dt_s
+        why = field_problem(params) or vehicle_problem(params, self.physics_dt_s, self.tick_s)
+        if why is not None:  # the model would not stay well-defined (sitl_plant.firmware.ranges)
+            raise PlantConfigError(f"vehicle {params.name}: {why}", "vehicle")
         x0 = self.model.initial_state(params, position_ned_m=(
             c.start_north_m, c.start_east_m, params.ground_down_m))
         self.plant = Plant(self.model, params, x0, dt_s=self.physics_dt_s)
         self._ticks = 0
         self.counters: dict[str, int] = dict.fromkeys(VEHICLE_COUNTERS, 0)
+        #: SYS_STATUS sensor bits reported unhealthy (set by a state fault until re-armed)
+        self.unhealthy_sensors = 0
         self.volts = np.zeros(4)
         self._packed_plant: Plant | None = None
         self._packed = np.zeros(0)
@@ -281,24 +301,32 @@ class Vehicle:
         now = self._now_s
 
         # ---- the services ------------------------------------------------------------------
+        state = None
+        if c.signing_key is not None and c.signing_state_path is not None:
+            state = SigningState(c.signing_state_path)
         self.codec = mv.MavlinkCodec(c.system_id, c.component_id, c.signing_key,
-                                     signing_time_s=signing_time_s)
-        self.link = Link(self.codec, self.counters, now)
+                                     signing_time_s=signing_time_s, signing_state=state)
+        if state is not None:
+            state.check_writable()
+        self.link = Link(self.codec, self.counters, now, rate_limit=RateLimiter())
         emit, status = self.link.emit, self.link.status
         self.personality = make_personality(c.autopilot)
         self.param_server = ParamServer(
             ParamTable(build_specs(params) + self.personality.param_specs()), emit,
-            self.counters, self._on_param_changed)
+            self.counters, self._on_param_changed, self._param_problem, status)
         self.params = self.param_server.table
         self.commands = CommandServer(emit, self.counters, now)
         self.offboard = Offboard(self.counters, now, self.truth,
                                  lambda: self.plant.params.max_motor_voltage_v,
                                  lambda: self.controller is not None,
-                                 lambda target, t: self.commander.on_setpoint(target, t))
+                                 lambda target, t: self.commander.on_setpoint(target, t),
+                                 limits=lambda: SetpointLimits.from_params(self.params.get))
         self.missions = MissionServer(
             emit, status, self.counters, now, home, lambda: self.params.get("NAV_ACC_RAD"),
             is_active=lambda: self.commander.mission_active,
-            on_cleared=lambda: self.commander.on_mission_cleared())
+            on_cleared=lambda: self.commander.on_mission_cleared(),
+            check_item=lambda item: item_problem(item, home, self.params.get("GF_MAX_HOR_DIST"),
+                                                 self.params.get("GF_MAX_VER_DIST")))
         self.commander = Commander(
             self.counters, now, status, self.params.get, self.truth,
             lambda: self.plant.params.ground_down_m, c.home_alt_m, self.offboard,
@@ -320,6 +348,10 @@ class Vehicle:
         self.telemetry = TelemetryServer(
             emit, self.param_server, self.commander, self.sensors, self, self.codec.counters,
             home, c.system_id, c.heartbeat_rate_hz, self.tick_s, self.missions.emit_current)
+        self.control = ControlOwner(c.system_id, lambda: self.commander.armed, now, status,
+                                    self.counters)
+        self.link.gate = self.control.gate
+        self.commands.authorize = self.control.authorize
         self._register()
         self._rebuild_wind()
         # after the wind (whose file part spawns from the Generator first)
@@ -421,7 +453,8 @@ class Vehicle:
         return d
 
     def set_param(self, name: str, value: float) -> float | None:
-        """Set a parameter as PARAM_SET would (clamped; None if unknown or non-finite)."""
+        """Set a parameter as PARAM_SET would (None if refused: unknown, non-finite, out of
+        range, or outside the model's well-defined region)."""
         return self.param_server.set(name, value)
 
     # ---- state views (the services own it) ---------------------------------------------------
@@ -563,6 +596,7 @@ class Vehicle:
         to hold over the tick's ``substeps`` physics steps of ``physics_dt_s``."""
         t = self.t_s
         self.missions.tick(t)
+        self.param_server.tick(t)
         self.commander.supervise(t)
         self.volts = self._motor_command(t)
         self._wind_now = np.asarray(self._wind.velocity_ned_mps(t), dtype=float)
@@ -571,6 +605,10 @@ class Vehicle:
     def after_physics(self) -> None:
         """Second half of a tick, once ``self.plant`` holds the state at the tick's end."""
         self._ticks += 1
+        why = guard.check(self.plant.x, self.model.layout.slices,
+                          self.plant.params.max_motor_speed_rad_s)
+        if why is not None:
+            self._state_fault(why)
         self._truth = self._plant_truth()
         self._sample_sensors()
         self._update_estimator()
@@ -612,11 +650,43 @@ class Vehicle:
             return np.zeros(4)
         return np.clip(volts, 0.0, vmax)
 
+    def _state_fault(self, why: str) -> None:
+        """The state left the model's envelope: cut the motors, disarm, put the vehicle down at
+        rest (last good north / east, on the ground), report it (STATUSTEXT, SYS_STATUS health
+        without the gyro / accelerometer / motor-output bits until the next arming)."""
+        self.counters["state_faults"] += 1
+        log.warning("vehicle %d: state fault (%s)", self.config.system_id, why)
+        p = self.plant.params
+        pos = guard.resting_position(self._truth.position_ned_m, p.ground_down_m)
+        self.plant.x[:] = self.model.initial_state(p, position_ned_m=pos)
+        self.volts = np.zeros(4)
+        self.commander.armed = False
+        self.commander.failsafe = False
+        self.unhealthy_sensors = guard.FAULT_SENSORS
+        self._truth = self._plant_truth()
+        self.commander.hold_ned_m = np.array(pos, dtype=float)
+        self.commander.mode = FlightMode.POSCTL
+        self.link.status(mv.MAV_SEVERITY_CRITICAL, guard.FAULT_TEXT)
+        if self.controller is not None:
+            self.controller.reset()
+
     def _on_arm(self) -> None:
+        self.unhealthy_sensors = 0
+        self.control.on_arm()
         if self.controller is not None:
             self.controller.reset()
 
     # ---- parameter side effects ---------------------------------------------------------------
+    def _param_problem(self, name: str, value: float) -> str | None:
+        """A ``VEH_*`` value that would take the model out of its well-defined region
+        (``sitl_plant.firmware.ranges``), or None."""
+        spec = self.params.spec(name)
+        if spec.vehicle_field is None:
+            return None
+        candidate = self.params.vehicle_params(self.base_params).replace(
+            **{spec.vehicle_field: float(value)})
+        return vehicle_problem(candidate, self.physics_dt_s, self.tick_s)
+
     def _on_param_changed(self, name: str, value: float) -> None:
         if name.startswith("SIM_WIND_"):
             self._rebuild_wind()
