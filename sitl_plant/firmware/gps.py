@@ -161,7 +161,7 @@ class GpsTelemetry:
             rel = -d
             self._emit(msg, time_usec=int(t * 1e6), altitude_monotonic=float(self.home.alt_m + rel),
                        altitude_amsl=float(self.home.alt_m + rel), altitude_local=float(rel),
-                       altitude_relative=float(rel), altitude_terrain=float("nan"),
+                       altitude_relative=float(rel), altitude_terrain=-1000.0,  # unknown
                        bottom_clearance=float(self._ground_down_m() - d))
         elif msg == "ESTIMATOR_STATUS":
             flags, acc_h, acc_v = self._estimator_health()
