@@ -311,8 +311,18 @@ class Vehicle:
         self.link = Link(self.codec, self.counters, now, rate_limit=RateLimiter())
         emit, status = self.link.emit, self.link.status
         self.personality = make_personality(c.autopilot)
+        # the configuration's boot values are the parameters' defaults (streams off, ids)
+        boot = dict.fromkeys(
+            ["SR_EKF_STATUS" if self.personality.name == "px4" else "SR_ESTIMATOR"]
+            + ([] if c.gps_streams else GPS_STREAMS), 0.0)
+        boot.update(SYSID_THISMAV=float(c.system_id),
+                    MPC_THR_HOVER=params.hover_voltage_v / params.max_motor_voltage_v)
+        specs = tuple(dataclasses.replace(sp, default=min(max(boot[sp.name], sp.min_value),
+                                                          sp.max_value))
+                      if sp.name in boot else sp
+                      for sp in build_specs(params) + self.personality.param_specs())
         self.param_server = ParamServer(
-            ParamTable(build_specs(params) + self.personality.param_specs()), emit,
+            ParamTable(specs), emit,
             self.counters, self._on_param_changed, self._param_problem, status)
         self.params = self.param_server.table
         self.commands = CommandServer(emit, self.counters, now)
@@ -368,15 +378,6 @@ class Vehicle:
         self.telemetry.personality = self.personality
         self.telemetry.extra = self.gps_telemetry
         self.telemetry.position_ok = self.position_ok
-        off = ["SR_EKF_STATUS" if self.personality.name == "px4" else "SR_ESTIMATOR"]
-        if not c.gps_streams:
-            off += GPS_STREAMS
-        for name in off:
-            self.params.set(name, 0.0)
-        if "SYSID_THISMAV" in self.params:
-            self.params.set("SYSID_THISMAV", c.system_id)
-        if "MPC_THR_HOVER" in self.params:  # PX4's hover thrust: the hover voltage's share
-            self.params.set("MPC_THR_HOVER", params.hover_voltage_v / params.max_motor_voltage_v)
         self.telemetry.update_stream_rates()
 
     def _register(self) -> None:
