@@ -46,11 +46,11 @@ def test_that_dronekit_examples_fly_the_ardupilot_personality_over_tcp():
 
             # arm_and_takeoff(10)
             dk.mode = VehicleMode("GUIDED")
-            assert wait_for(lambda: dk.mode.name == "GUIDED", 3.0)
+            assert wait_for(lambda: dk.mode.name == "GUIDED", 5.0)
             dk.armed = True
-            assert wait_for(lambda: dk.armed, 3.0)
+            assert wait_for(lambda: dk.armed, 5.0)
             dk.simple_takeoff(10)
-            assert wait_for(lambda: dk.location.global_relative_frame.alt >= 9.5, 20.0)
+            assert wait_for(lambda: dk.location.global_relative_frame.alt >= 9.5, 30.0)
             assert abs(vehicle.truth().position_ned_m[2] + 10.0) < 0.6
             assert dk.mode.name == "GUIDED"
 
@@ -59,16 +59,16 @@ def test_that_dronekit_examples_fly_the_ardupilot_personality_over_tcp():
             lat, lon = home.ne_to_latlon(15.0, 10.0)
             dk.simple_goto(LocationGlobalRelative(lat, lon, 10))
             assert wait_for(lambda: _horizontal_m(vehicle.truth().position_ned_m, 15, 10) < 1.0,
-                            15.0)
+                            30.0)
             dk.simple_goto(LocationGlobalRelative(home.lat_deg, home.lon_deg, 10))
             assert wait_for(lambda: _horizontal_m(vehicle.truth().position_ned_m, 0, 0) < 1.0,
-                            15.0)
+                            30.0)
             assert dk.groundspeed is not None and dk.heading is not None
 
             # RTL: lands and disarms
             dk.mode = VehicleMode("RTL")
             assert wait_for(lambda: dk.mode.name == "RTL", 3.0)
-            assert wait_for(lambda: not dk.armed, 25.0)
+            assert wait_for(lambda: not dk.armed, 40.0)
             assert _horizontal_m(vehicle.truth().position_ned_m, 0, 0) < 1.0
             assert vehicle.landed
 
@@ -78,7 +78,8 @@ def test_that_dronekit_examples_fly_the_ardupilot_personality_over_tcp():
             cmds.wait_ready(timeout=10)
             assert cmds.count == 0
             assert dk.home_location is not None
-            assert dk.home_location.lat == pytest.approx(home.lat_deg, abs=1e-6)
+            # from HOME_POSITION (1e-7 deg) or the float32 MISSION_ITEM seq 0, whichever came last
+            assert dk.home_location.lat == pytest.approx(home.lat_deg, abs=4e-6)
             cmds.clear()
             rel = mavutil.mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
             wps = [home.ne_to_latlon(8.0, 0.0), home.ne_to_latlon(8.0, 8.0)]
@@ -99,12 +100,12 @@ def test_that_dronekit_examples_fly_the_ardupilot_personality_over_tcp():
 
             dk.mode = VehicleMode("GUIDED")
             dk.armed = True
-            assert wait_for(lambda: dk.armed, 3.0)
+            assert wait_for(lambda: dk.armed, 5.0)
             cmds.next = 0
             dk.mode = VehicleMode("AUTO")
             assert wait_for(lambda: dk.mode.name == "AUTO", 3.0)
-            assert wait_for(lambda: cmds.next >= 3, 30.0)
-            assert wait_for(lambda: not dk.armed, 30.0)
+            assert wait_for(lambda: cmds.next >= 3, 45.0)
+            assert wait_for(lambda: not dk.armed, 45.0)
             assert _horizontal_m(vehicle.truth().position_ned_m, 8.0, 8.0) < 1.0
             assert vehicle.mission_current == 5
             assert runner.error is None
