@@ -73,6 +73,15 @@ STREAM_PARAMS: dict[str, tuple[str, float]] = {
     "SR_EXT_STATE": ("EXTENDED_SYS_STATE", 1.0),
     "SR_HOME": ("HOME_POSITION", 0.5),
     "SR_MIS_CURRENT": ("MISSION_CURRENT", 1.0),
+    # GPS-shaped telemetry (sitl_plant.firmware.gps); the estimator stream of the other
+    # personality is switched off at boot
+    "SR_GPS_RAW": ("GPS_RAW_INT", 5.0),
+    "SR_GPS2_RAW": ("GPS2_RAW", 0.0),
+    "SR_VFR_HUD": ("VFR_HUD", 4.0),
+    "SR_SYS_TIME": ("SYSTEM_TIME", 1.0),
+    "SR_ALTITUDE": ("ALTITUDE", 1.0),
+    "SR_ESTIMATOR": ("ESTIMATOR_STATUS", 1.0),
+    "SR_EKF_STATUS": ("EKF_STATUS_REPORT", 1.0),
 }
 
 OTHER_PARAMS: tuple[ParamSpec, ...] = (
@@ -86,7 +95,7 @@ OTHER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("MPC_LAND_SPEED", 0.7, 0.1, 5.0, "landing descent speed, m/s"),
     ParamSpec("MIS_TAKEOFF_ALT", 2.5, 0.2, 100.0, "default takeoff altitude above home, m"),
     ParamSpec("NAV_ACC_RAD", 0.5, 0.05, 50.0, "mission waypoint acceptance radius, m"),
-    ParamSpec("BAT_CAPACITY", 2200.0, 10.0, 100000.0, "battery capacity, mAh"),
+    ParamSpec("BAT_CAPACITY", 6000.0, 10.0, 100000.0, "battery capacity, mAh"),
     # setpoint limits (PX4 names and defaults; sitl_plant.firmware.limits)
     ParamSpec("MC_ROLLRATE_MAX", 220.0, 10.0, 1800.0, "roll rate setpoint limit, deg/s"),
     ParamSpec("MC_PITCHRATE_MAX", 220.0, 10.0, 1800.0, "pitch rate setpoint limit, deg/s"),

@@ -7,7 +7,8 @@ ticks of ``1 / onboard_rate_hz`` (default 250 Hz), each tick integrating the phy
 them with transports and a real-time clock.  Nothing here reads the wall clock.
 
 Modes are reported as PX4 does (autopilot MAV_AUTOPILOT_PX4, custom_mode = main << 16 | sub << 24)
-so that MAVSDK decodes them; setpoints drive the vehicle in OFFBOARD mode.  The on-board
+so that MAVSDK decodes them, or as ArduPilot Copter (``autopilot="ardupilot"``); setpoints
+drive the vehicle in OFFBOARD mode.  The on-board
 controller (``core.protocols.OnboardController``) is injected; without one only motor
 setpoints (and disarmed idling) are possible.  See docs/VEHICLE.md for the full interface.
 
@@ -16,9 +17,10 @@ GLOBAL_POSITION_INT and ATTITUDE(_QUATERNION) report the motion-capture sensor, 
 ATTITUDE's body rates the IMU (noise + bias, specific force), ACTUATOR_OUTPUT_STATUS the motor
 speed sensor, SYS_STATUS / BATTERY_STATUS the battery model.  Each sensor has its own Generator
 spawned from the injected one; ``VehicleConfig.sensor_noise=False`` zeroes every noise and bias,
-so the telemetry equals the truth at each sensor's sample instant.  The on-board loops (the
-injected controller, supervision, missions) read the ground truth, not the sensors: a SITL
-short-cut for the estimator a real autopilot would run, documented in docs/VEHICLE.md.
+so the telemetry equals the truth at each sensor's sample instant.  The injected controller
+flies on the on-board estimator (``sitl_plant.firmware.estimation``: IMU + motion capture,
+never the truth); supervision (touchdown, waypoint acceptance) still reads the truth.
+``VehicleConfig.autopilot`` picks the personality (PX4 or ArduPilot Copter).
 
 The firmware is a set of services (``sitl_plant.firmware``: link, commands, commander, offboard,
 params, missions, telemetry, sensing) that this class composes with the physics step and the
@@ -60,13 +62,24 @@ from sitl_plant.firmware.commander import (
 )
 from sitl_plant.firmware.commands import CommandServer
 from sitl_plant.firmware.control import ControlOwner
+from sitl_plant.firmware.estimation import EstimatorConfig, OnboardEstimator
+from sitl_plant.firmware.ftp import FtpServer
 from sitl_plant.firmware.geo import EARTH_RADIUS_M, Home
+from sitl_plant.firmware.gps import (
+    ESTIMATOR_HEALTHY_FLAGS,
+    ESTIMATOR_NO_POSITION_FLAGS,
+    GpsConfig,
+    GpsReceiver,
+    GpsTelemetry,
+)
+from sitl_plant.firmware.guided import Guided
 from sitl_plant.firmware.limits import SetpointLimits
 from sitl_plant.firmware.link import Link
 from sitl_plant.firmware.mission_check import item_problem
 from sitl_plant.firmware.missions import MISSION_MAX_RETRIES, MISSION_RETRY_S, MissionServer
 from sitl_plant.firmware.offboard import Offboard
 from sitl_plant.firmware.params import ParamServer
+from sitl_plant.firmware.personality import PERSONALITIES, make_personality
 from sitl_plant.firmware.ranges import field_problem, vehicle_problem
 from sitl_plant.firmware.ratelimit import RateLimiter
 from sitl_plant.firmware.sensing import SENSOR_STREAMS, SensorSuite
@@ -166,8 +179,23 @@ class VehicleConfig:
     #: where the vehicle stands at boot, on the ground (NED from home, m)
     start_north_m: float = 0.0
     start_east_m: float = 0.0
+    #: "px4" or "ardupilot" (Copter): see sitl_plant.firmware.personality
+    autopilot: str = "px4"
+    gps: GpsConfig = GpsConfig()
+    gps2: GpsConfig = GpsConfig(sigma_h_m=0.5, sigma_v_m=0.9, satellites=10)
+    #: False (the default, as the embedded ``gcs fly`` vehicle flies): the GPS-shaped streams
+    #: (GPS_RAW_INT, VFR_HUD, SYSTEM_TIME, ALTITUDE, the estimator status) start off, their
+    #: SR_* rates 0, so the link's byte budget is as before; ``gcs sitl`` turns them on
+    gps_streams: bool = False
+    #: the on-board estimator the vehicle's own loops fly on (sitl_plant.firmware.estimation)
+    estimator: EstimatorConfig = EstimatorConfig()
+    #: SYSTEM_TIME's Unix time at boot when no wall clock is injected
+    boot_unix_s: float = 1_767_225_600.0
 
     def __post_init__(self) -> None:
+        if self.autopilot not in PERSONALITIES:
+            raise PlantConfigError(f"autopilot must be one of {', '.join(PERSONALITIES)}",
+                                   "autopilot")
         for name in ("physics_rate_hz", "onboard_rate_hz", "heartbeat_rate_hz"):
             if not getattr(self, name) > 0:
                 raise PlantConfigError(f"{name} must be > 0", name)
@@ -195,6 +223,10 @@ class VehicleConfig:
             dataclasses.replace(self.battery, voltage_noise_v=0.0),
         )
 
+
+#: the streams ``VehicleConfig.gps_streams = False`` starts off
+GPS_STREAMS = ["SR_GPS_RAW", "SR_GPS2_RAW", "SR_VFR_HUD", "SR_SYS_TIME", "SR_ALTITUDE",
+               "SR_ESTIMATOR", "SR_EKF_STATUS"]
 
 VEHICLE_COUNTERS = (
     "messages_handled",
@@ -233,6 +265,7 @@ class Vehicle:
         rng: np.random.Generator | None = None,
         wind_factory: WindFactory | None = None,
         signing_time_s: Callable[[], float] | None = None,
+        unix_time_s: Callable[[], float] | None = None,
     ) -> None:
         self.config = config or VehicleConfig()
         c = self.config
@@ -277,8 +310,20 @@ class Vehicle:
             state.check_writable()
         self.link = Link(self.codec, self.counters, now, rate_limit=RateLimiter())
         emit, status = self.link.emit, self.link.status
-        self.param_server = ParamServer(ParamTable(build_specs(params)), emit, self.counters,
-                                        self._on_param_changed, self._param_problem, status)
+        self.personality = make_personality(c.autopilot)
+        # the configuration's boot values are the parameters' defaults (streams off, ids)
+        boot = dict.fromkeys(
+            ["SR_EKF_STATUS" if self.personality.name == "px4" else "SR_ESTIMATOR"]
+            + ([] if c.gps_streams else GPS_STREAMS), 0.0)
+        boot.update(SYSID_THISMAV=float(c.system_id),
+                    MPC_THR_HOVER=params.hover_voltage_v / params.max_motor_voltage_v)
+        specs = tuple(dataclasses.replace(sp, default=min(max(boot[sp.name], sp.min_value),
+                                                          sp.max_value))
+                      if sp.name in boot else sp
+                      for sp in build_specs(params) + self.personality.param_specs())
+        self.param_server = ParamServer(
+            ParamTable(specs), emit,
+            self.counters, self._on_param_changed, self._param_problem, status)
         self.params = self.param_server.table
         self.commands = CommandServer(emit, self.counters, now)
         self.offboard = Offboard(self.counters, now, self.truth,
@@ -296,12 +341,20 @@ class Vehicle:
             self.counters, now, status, self.params.get, self.truth,
             lambda: self.plant.params.ground_down_m, c.home_alt_m, self.offboard,
             self.missions, on_arm=self._on_arm, offboard_on_setpoint=c.offboard_on_setpoint,
-            hold_ned_m=x0[:3])
+            hold_ned_m=x0[:3], personality=self.personality)
+        self.missions.request_message = self.personality.request_message
+        self.missions.home_is_seq0 = self.personality.home_is_seq0
+        self.guided = Guided(self.commander, self.missions, self.personality, self.counters, now,
+                             self.set_param, self.reboot)
+        self.missions.on_guided_item = self.guided.on_guided_item
+        self.ftp = FtpServer(emit, lambda: list(self.params.as_dict().items()), self.counters)
         imu, mocap, motor, battery = c.sensor_configs()
         battery = dataclasses.replace(battery, capacity_mah=self.params.get("BAT_CAPACITY"))
         self.sensors = SensorSuite(imu, mocap, motor, battery, params, self.rng,
                                    self._truth.velocity_ned_mps)
         self._sample_sensors()  # every reading exists from t = 0
+        self.estimator = OnboardEstimator(c.estimator, params.gravity_mps2)
+        self._update_estimator()
         self.telemetry = TelemetryServer(
             emit, self.param_server, self.commander, self.sensors, self, self.codec.counters,
             home, c.system_id, c.heartbeat_rate_hz, self.tick_s, self.missions.emit_current)
@@ -311,6 +364,21 @@ class Vehicle:
         self.commands.authorize = self.control.authorize
         self._register()
         self._rebuild_wind()
+        # after the wind (whose file part spawns from the Generator first)
+        gps_rng, gps2_rng = self.rng.spawn(2)
+        self._unix_time_s = unix_time_s or (lambda: c.boot_unix_s + self.t_s)
+        self.gps_telemetry = GpsTelemetry(
+            emit, home, GpsReceiver(c.gps, gps_rng, c.sensor_noise),
+            GpsReceiver(c.gps2, gps2_rng, c.sensor_noise), self.truth,
+            lambda: self.sensors.mocap_reading.position_ned_m,
+            lambda: self.sensors.mocap_velocity_ned_mps,
+            lambda: float(self.sensors.mocap_reading.euler_rad[2]),
+            lambda: 100.0 * float(np.mean(self.volts)) / self.plant.params.max_motor_voltage_v,
+            self._unix_time_s, self.estimator_health, lambda: self.plant.params.ground_down_m)
+        self.telemetry.personality = self.personality
+        self.telemetry.extra = self.gps_telemetry
+        self.telemetry.position_ok = self.position_ok
+        self.telemetry.update_stream_rates()
 
     def _register(self) -> None:
         """The message and command tables: each service's handlers."""
@@ -321,12 +389,38 @@ class Vehicle:
             for name, method in service.HANDLERS.items():
                 link.register(name, getattr(service, method))
         self.commander.register_commands(self.commands)
+        self.guided.register_commands(self.commands)
+        for service in (self.guided, self.ftp):
+            for name, method in service.HANDLERS.items():
+                link.register(name, getattr(service, method))
         self.commands.register(mv.MAV_CMD_DO_SET_MISSION_CURRENT,
                                self.missions.cmd_set_mission_current)
         self.telemetry.register_commands(self.commands)
 
     def _now_s(self) -> float:
         return self._ticks * self.tick_s
+
+    # ---- estimator health, reboot -------------------------------------------------------------
+    def position_ok(self) -> bool:
+        """Whether the on-board estimate has an absolute position (a GPS 3D fix)."""
+        r = self.gps_telemetry.gps.reading
+        return r is not None and r.fix_type >= 3 and self.estimator.health()[0]
+
+    def estimator_health(self) -> tuple[int, float, float]:
+        """ESTIMATOR_STATUS / EKF_STATUS_REPORT: (flags, horizontal and vertical accuracy m)."""
+        if not self.position_ok():
+            return ESTIMATOR_NO_POSITION_FLAGS, 99.0, 99.0
+        m = self.config.mocap
+        return ESTIMATOR_HEALTHY_FLAGS, m.position_noise_m, m.position_noise_m
+
+    def reboot(self) -> None:
+        """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: the firmware restarts (disarmed, position hold,
+        streams from their parameters again; parameters and mission kept, as in flash)."""
+        self.commander.reboot()
+        self.volts = np.zeros(4)
+        self.telemetry._next_due.clear()
+        self.telemetry.update_stream_rates()
+        self.link.status(mv.MAV_SEVERITY_INFO, "Rebooted")
 
     # ---- public time interface ---------------------------------------------------------------
     @property
@@ -518,23 +612,22 @@ class Vehicle:
             self._state_fault(why)
         self._truth = self._plant_truth()
         self._sample_sensors()
+        self._update_estimator()
+        self.gps_telemetry.sample(self.t_s, self._truth)
         self.telemetry.tick(self.t_s)
 
     def _sample_sensors(self) -> None:
         self.sensors.sample(self.t_s, self._truth, self.volts, self.tick_s,
                             self.plant.params.gravity_mps2)
 
+    def _update_estimator(self) -> None:
+        s = self.sensors
+        self.estimator.update(self.t_s, s.imu_reading, s.mocap_reading,
+                              s.motor_speed_reading.motor_speed_rad_s)
+
     def _estimate(self, t: float) -> StateEstimate:
-        tr = self._truth  # fresh arrays every tick (Plant.truth builds them)
-        return StateEstimate(
-            t_s=t,
-            position_ned_m=tr.position_ned_m,
-            velocity_ned_mps=tr.velocity_ned_mps,
-            quaternion=tr.quaternion,
-            euler_rad=tr.euler_rad,
-            rates_frd_rad_s=tr.rates_frd_rad_s,
-            motor_speed_rad_s=tr.motor_speed_rad_s,
-        )
+        """What the on-board loops fly on: the on-board estimator's state (from the sensors)."""
+        return self.estimator.estimate(t)
 
     def _motor_command(self, t: float) -> np.ndarray:
         vmax = self.plant.params.max_motor_voltage_v

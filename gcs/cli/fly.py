@@ -57,6 +57,11 @@ def fly_command(
     plots: PlotMode = typer.Option(PlotMode.BACKGROUND, "--plots",
                                    help="draw the run's plots: in a detached child after the "
                                    "flight (background), before returning (inline), or not"),
+    autopilot: str = typer.Option("px4", "--autopilot", help="the embedded vehicle's "
+                                  "personality: px4 or ardupilot (Copter)"),
+    gps_telemetry: bool = typer.Option(False, "--gps-telemetry/--no-gps-telemetry",
+                                       help="the embedded vehicle also sends GPS_RAW_INT, "
+                                       "VFR_HUD, SYSTEM_TIME, ... (for pymavlink's tools)"),
     # gcs.viz (docs/VIEW.md): the replay and Rerun
     replay: bool = typer.Option(True, "--replay/--no-replay",
                                 help="write DIR/replay.gif (+ .mp4) in a child process"),
@@ -125,7 +130,7 @@ def fly_command(
             controller_file=controller_file, save_adapted=save_adapted,
             telemetry=viz.telemetry(telemetry),  # gcs.viz: tee to Rerun with --rerun
             on_tick=viz.on_tick(on_tick),         # gcs.viz: + the set-point with --rerun
-            plots=plots, signing_key=key,
+            plots=plots, signing_key=key, autopilot=autopilot, gps_telemetry=gps_telemetry,
         )
         result = fly(opts)
     finally:
