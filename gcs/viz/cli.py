@@ -20,8 +20,6 @@ import sys
 import threading
 from pathlib import Path
 
-import typer
-
 from gcs.viz.replay import (
     DEFAULT_FPS,
     REPLAY_GIF,
@@ -38,14 +36,8 @@ PENDING = "replay.pending"
 
 
 # ---- gcs replay ----------------------------------------------------------------------------
-def replay_command(
-    run_dir: Path = typer.Argument(..., help="a run directory (gcs fly --out DIR)"),
-    out: Path | None = typer.Option(None, "--out", help="write FILE.gif or FILE.mp4 instead of "
-                                    "opening a window"),
-    fps: float = typer.Option(DEFAULT_FPS, "--fps", help="frames per simulated second"),
-    mission: str | None = typer.Option(None, "--mission", help="the mission flown (default: "
-                                       "the one metrics.json names)"),
-) -> None:
+def replay_command(run_dir: Path, out: Path | None = None, fps: float = DEFAULT_FPS,
+                   mission: str | None = None) -> None:
     """Replay a flight in 3-D: the body at its attitude, waypoints, path, set-point, wind."""
     if out is not None:
         if out.parent and not out.parent.is_dir():
