@@ -30,6 +30,11 @@ def train(
     """Tune pid-tuned and the fuzzy-neural controller in closed loop on the training scenarios
     (same optimiser, budget, scenarios and margin constraint); writes pid-tuned.yaml,
     controller.npz, learning curves and reports.  --imitation: the old teacher imitation."""
+    from core.limits import check_seed
+    from core.outputs import check_output_dir
+
+    check_seed("--seed", seed)
+    check_output_dir(out, "--out")  # before any training, not after it
     if not imitation:
         _closed_loop(out, seed, quick, quiet, controllers, scenarios)
         return
@@ -39,12 +44,8 @@ def train(
     from gcs.extras import require_extra
 
     require_extra("torch", "train", "gcs train")
-    from core.limits import check_seed
-    from core.outputs import check_output_dir
     from fnn.train import TrainOptions, train_controller, trained_loops, write_training_outputs
 
-    check_seed("--seed", seed)
-    check_output_dir(out, "--out")  # before the training, not after it
     cfg = load_config(config)
     opts = TrainOptions.from_config(cfg, seed=seed, samples_per_set=samples)
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/"
