@@ -30,6 +30,13 @@ def _timeout(timeout_s: float) -> float:
     return timeout_s
 
 
+def _client(connect: str, timeout_s: float, signing_key: str | None):
+    """The checked ``--connect`` / ``--timeout-s`` / ``--signing-key`` as a VehicleClient."""
+    from gcs.ground.client import VehicleClient
+
+    return VehicleClient(connect, timeout_s=_timeout(timeout_s), signing_key=_key(signing_key))
+
+
 def status(
     connect: str = typer.Option(..., "--connect", help=CONNECT_HELP),
     timeout_s: float = typer.Option(5.0, "--timeout-s"),
@@ -37,10 +44,7 @@ def status(
     as_json: bool = typer.Option(False, "--json"),
 ) -> None:
     """Heartbeat, arming, mode and message rates of a running vehicle."""
-    from gcs.ground.client import VehicleClient
-
-    with VehicleClient(connect, timeout_s=_timeout(timeout_s),
-                       signing_key=_key(signing_key)) as c:
+    with _client(connect, timeout_s, signing_key) as c:
         s = c.status()
     d = {"system_id": s.system_id, "component_id": s.component_id, "armed": s.armed,
          "custom_mode": s.custom_mode, "px4_main_mode": (s.custom_mode >> 16) & 0xFF,
@@ -63,10 +67,7 @@ def params_list(
     as_json: bool = typer.Option(False, "--json"),
 ) -> None:
     """Every parameter of the vehicle."""
-    from gcs.ground.client import VehicleClient
-
-    with VehicleClient(connect, timeout_s=_timeout(timeout_s),
-                       signing_key=_key(signing_key)) as c:
+    with _client(connect, timeout_s, signing_key) as c:
         values = c.params()
     if as_json:
         print(json.dumps(values))
@@ -84,10 +85,7 @@ def params_get(
 ) -> None:
     """One parameter's value."""
     _check_name(name)
-    from gcs.ground.client import VehicleClient
-
-    with VehicleClient(connect, timeout_s=_timeout(timeout_s),
-                       signing_key=_key(signing_key)) as c:
+    with _client(connect, timeout_s, signing_key) as c:
         print(f"{name} {c.get(name):g}")
 
 
@@ -103,10 +101,7 @@ def params_set(
     _check_name(name)
     if not math.isfinite(value):
         raise BadInputError(f"value: must be a finite number, got {value}")
-    from gcs.ground.client import VehicleClient
-
-    with VehicleClient(connect, timeout_s=_timeout(timeout_s),
-                       signing_key=_key(signing_key)) as c:
+    with _client(connect, timeout_s, signing_key) as c:
         print(f"{name} {c.set(name, value):g}")
 
 
