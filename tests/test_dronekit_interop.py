@@ -13,11 +13,8 @@ from __future__ import annotations
 import math
 
 import pytest
-from interop_util import free_tcp_port, make_vehicle, running, wait_for
-
-dronekit = pytest.importorskip("dronekit")
-
 from dronekit import Command, LocationGlobalRelative, VehicleMode, connect  # noqa: E402
+from interop_util import free_tcp_port, make_vehicle, running, wait_for
 from pymavlink import mavutil  # noqa: E402
 
 pytestmark = pytest.mark.realtime

@@ -9,14 +9,13 @@ import struct
 
 import numpy as np
 import pytest
+from MAVProxy.modules.lib import param_ftp  # in [dev]
 
 from links import mavlink as mv
 from sitl_plant.firmware.ftp import OP_ACK, OP_NAK
 from sitl_plant.firmware_params import STREAM_PARAMS
 from sitl_plant.params import load_vehicle
 from sitl_plant.vehicle import Vehicle, VehicleConfig
-
-param_ftp = pytest.importorskip("MAVProxy.modules.lib.param_ftp")
 
 _HDR = struct.Struct("<HBBBBBBI")
 

@@ -12,11 +12,10 @@ import sys
 import time
 from pathlib import Path
 
+import MAVProxy  # noqa: F401 - in [dev]; the mavproxy.py script comes with it
+import pexpect  # in [dev]
 import pytest
 from interop_util import free_tcp_port, make_vehicle, running, wait_for
-
-pexpect = pytest.importorskip("pexpect")
-pytest.importorskip("MAVProxy")
 
 pytestmark = pytest.mark.realtime
 

@@ -22,8 +22,6 @@ from gcs.flight.run import fly
 from sitl_plant.firmware.geo import Home
 from sitl_plant.vehicle import VehicleConfig
 
-pytest.importorskip("pymavlink")
-
 THRESHOLD_MPS = 0.5
 
 
