@@ -154,14 +154,18 @@ def test_that_a_bad_rerun_target_is_exit_2(tmp_path):
 
 @pytest.mark.realtime
 def test_that_gcs_monitor_bridges_a_two_vehicle_swarm_into_rerun(tmp_path):
+    # The monitor listens and the swarm connects to it, so the session (and the monitor's
+    # subscriptions) exist before the first tick.  A lockstep swarm publishes sampled batches
+    # every 20 ms of the *wall* clock, so how many poses arrive depends on how fast this machine
+    # flies it (~1.7 s here): assert a floor and that the poses span the flight, not a count.
     endpoint = free_loopback_endpoint()
     rrd = tmp_path / "swarm.rrd"
-    mon = subprocess.Popen([*GCS, "monitor", "--zenoh-connect", endpoint, "--rerun",
+    mon = subprocess.Popen([*GCS, "monitor", "--zenoh-listen", endpoint, "--rerun",
                             f"save:{rrd}", "--timeout-s", "120"],
                            stderr=subprocess.PIPE, text=True)
     try:
         assert "bridging" in mon.stderr.readline()
-        assert main(["fly-swarm", SHORT, "--count", "2", "--zenoh-listen", endpoint, "--json",
+        assert main(["fly-swarm", SHORT, "--count", "2", "--zenoh-connect", endpoint, "--json",
                      "--out", str(tmp_path / "swarm")]) == 0
     finally:
         mon.send_signal(signal.SIGTERM)
@@ -170,7 +174,9 @@ def test_that_gcs_monitor_bridges_a_two_vehicle_swarm_into_rerun(tmp_path):
     rows = rrd_entity_rows(rrd)
     for sysid in (1, 2):
         poses = rows.get(f"world/vehicle/{sysid}", {}).get("Transform3D:translation", 0)
-        assert poses > 50, (sysid, err)
+        assert poses >= 10, (sysid, err)
+        t_s = rrd_timeline_values(rrd, f"world/vehicle/{sysid}")
+        assert max(t_s) - min(t_s) > 0.5 * 13.7, (sysid, min(t_s), max(t_s))  # the hop: 13.7 s
         assert f"world/vehicle/{sysid}/body" in rows
         assert sum(rows.get(f"plots/motor_speed_rad_s/{sysid}", {}).values()) > 0
 
