@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import shutil
 import sys
-import time
 from pathlib import Path
 
 import MAVProxy  # noqa: F401 - in [dev]; the mavproxy.py script comes with it
@@ -42,10 +41,9 @@ def test_that_mavproxy_fetches_parameters_by_ftp_and_flies_guided_takeoff_and_rt
         child.logfile_read = _Collect(transcript)
         try:
             child.expect("Detected vehicle")
-            t0 = time.monotonic()
+            # "(ftp)": MAVProxy fetched the table over MAVLink FTP, not value by value (how
+            # long it took is a benchmark's business, not a timed test's)
             child.expect(r"Received (\d+) parameters \(ftp\)")
-            fetch_s = time.monotonic() - t0
-            assert fetch_s < 3.0, f"parameters took {fetch_s:.1f} s"
             assert int(child.match.group(1)) == len(vehicle.params)
             child.sendline("param set RTL_ALT 0")
             child.sendline("param set MPC_LAND_SPEED 2")

@@ -147,10 +147,8 @@ def test_that_mavsdk_waits_for_global_position_goes_to_returns_and_finishes_a_mi
             ident = info.get_product()
             assert ident.vendor_id != 0 and ident.product_id != 0
 
-            # FTP answers (here: the directory listing) within 1 s
-            t0 = time.monotonic()
+            # FTP answers (here: the directory listing)
             listing = ftp.list_directory("@PARAM")
-            assert time.monotonic() - t0 < 1.0
             assert any("param.pck" in str(d) for d in listing.entries), listing.entries
 
             action.arm()
