@@ -50,7 +50,7 @@ from core.setpoints import MotorTarget
 from core.vehicle import VehicleParams
 from links import mavlink as mv
 from links.signing_state import SigningState
-from sitl_plant import kernels
+from sitl_plant import kernels, tick_kernel
 from sitl_plant.errors import PlantConfigError
 from sitl_plant.firmware import guard
 from sitl_plant.firmware.commander import (
@@ -61,6 +61,7 @@ from sitl_plant.firmware.commander import (
     FlightMode,
 )
 from sitl_plant.firmware.commands import CommandServer
+from sitl_plant.firmware.compiled import CompiledSensing
 from sitl_plant.firmware.control import ControlOwner
 from sitl_plant.firmware.estimation import EstimatorConfig, OnboardEstimator
 from sitl_plant.firmware.ftp import FtpServer
@@ -191,6 +192,10 @@ class VehicleConfig:
     estimator: EstimatorConfig = EstimatorConfig()
     #: SYSTEM_TIME's Unix time at boot when no wall clock is injected
     boot_unix_s: float = 1_767_225_600.0
+    #: the full model's after-physics half of a tick (state guard, truth, sensors, on-board
+    #: estimator) as one numba call (``sitl_plant.tick_kernel``); False, or the thesis model:
+    #: the Python reference path (``SensorSuite``, ``OnboardEstimator``, ``guard.check``)
+    compiled_tick: bool = True
 
     def __post_init__(self) -> None:
         if self.autopilot not in PERSONALITIES:
@@ -350,11 +355,21 @@ class Vehicle:
         self.ftp = FtpServer(emit, lambda: list(self.params.as_dict().items()), self.counters)
         imu, mocap, motor, battery = c.sensor_configs()
         battery = dataclasses.replace(battery, capacity_mah=self.params.get("BAT_CAPACITY"))
-        self.sensors = SensorSuite(imu, mocap, motor, battery, params, self.rng,
-                                   self._truth.velocity_ned_mps)
-        self._sample_sensors()  # every reading exists from t = 0
-        self.estimator = OnboardEstimator(c.estimator, params.gravity_mps2)
-        self._update_estimator()
+        self._compiled = c.compiled_tick and self.model.name == "full"
+        if self._compiled:
+            self.sensors = CompiledSensing(imu, mocap, motor, battery, params, self.rng,
+                                           self._truth.velocity_ned_mps, c.estimator,
+                                           self.tick_s)
+            self.estimator = self.sensors.estimator
+            # every reading exists from t = 0, the estimator starts on them
+            _, self._truth = self.sensors.run(self.plant.x, self.volts, self.t_s,
+                                              tick_kernel.MODE_NO_GUARD)
+        else:
+            self.sensors = SensorSuite(imu, mocap, motor, battery, params, self.rng,
+                                       self._truth.velocity_ned_mps)
+            self._sample_sensors()  # every reading exists from t = 0
+            self.estimator = OnboardEstimator(c.estimator, params.gravity_mps2)
+            self._update_estimator()
         self.telemetry = TelemetryServer(
             emit, self.param_server, self.commander, self.sensors, self, self.codec.counters,
             home, c.system_id, c.heartbeat_rate_hz, self.tick_s, self.missions.emit_current)
@@ -606,6 +621,20 @@ class Vehicle:
     def after_physics(self) -> None:
         """Second half of a tick, once ``self.plant`` holds the state at the tick's end."""
         self._ticks += 1
+        if self._compiled:
+            volts = self.volts
+            if volts.dtype != np.float64:
+                self.volts = volts.astype(np.float64)
+            code, truth = self.sensors.run(self.plant.x, self.volts, self.t_s,
+                                           tick_kernel.MODE_TICK)
+            if code:
+                self._state_fault(tick_kernel.GUARD_REASONS[code])
+                _, truth = self.sensors.run(self.plant.x, self.volts, self.t_s,
+                                            tick_kernel.MODE_NO_GUARD)
+            self._truth = truth
+            self.gps_telemetry.sample(self.t_s, truth)
+            self.telemetry.tick(self.t_s)
+            return
         why = guard.check(self.plant.x, self.model.layout.slices,
                           self.plant.params.max_motor_speed_rad_s)
         if why is not None:
