@@ -664,7 +664,9 @@ class Vehicle:
             return np.zeros(4)
         target = self.commander.active_target(t)
         if isinstance(target, MotorTarget):
-            return np.clip(target.volts, 0.0, vmax)
+            # min(max(...)) is np.clip's result, -0.0 and NaN included, without its call
+            return np.array([min(max(v, 0.0), vmax)
+                             for v in np.asarray(target.volts, dtype=float).tolist()])
         if target is None or self.controller is None:
             if self.commander.failsafe or self.commander.mode is FlightMode.AUTO_LAND:
                 # no on-board controller: level, slightly below hover thrust

@@ -133,18 +133,25 @@ class TelemetryServer:
             self.emit_heartbeat()
             period = 1.0 / self.heartbeat_rate_hz
             self._next_heartbeat = max(self._next_heartbeat + period, t)
+        if t + 1e-9 < self._earliest_due:  # no stream is due: most ticks
+            return
+        next_due = self._next_due
         for stream, msg, rate in self._stream_rates:
-            due = self._next_due.get(stream, t)
+            due = next_due.get(stream, t)
             if t + 1e-9 >= due:
                 self.emit_stream(msg, t)
                 period = max(1.0 / rate, self.tick_s)
                 nxt = due + period
-                self._next_due[stream] = nxt if nxt > t else t + period
+                next_due[stream] = nxt if nxt > t else t + period
+        self._earliest_due = min((next_due.get(s, -math.inf) for s, _, _ in self._stream_rates),
+                                 default=math.inf)
 
     def update_stream_rates(self) -> None:
         get = self.params.get
         self._stream_rates = [(name, msg, get(name)) for name, (msg, _) in STREAM_PARAMS.items()
                               if get(name) > 0]
+        #: the earliest due time of the streams (-inf: one is due now, or the table changed)
+        self._earliest_due = -math.inf
 
     def on_rate_changed(self, stream: str) -> None:
         """An ``SR_*`` parameter changed: its stream restarts at the next tick."""
