@@ -25,6 +25,9 @@ import numpy as np
 from numba import njit, prange
 
 from core.vehicle import VehicleParams
+from sitl_plant import blas_probe
+
+blas_probe.preload()  # before numba's first dispatch (sitl_plant/blas_probe.py)
 
 # Packed parameter layout (indices are module constants, which numba folds in).
 _PARAM_NAMES = (
