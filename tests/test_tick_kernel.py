@@ -7,8 +7,11 @@ offboard position setpoints, parameter changes that reach the sensors, a state f
 re-arm) with every noise on (bias random walks and battery voltage noise included, so every
 normals stream is drawn and refilled many times); after every tick the truth, every sensor
 reading, the battery and the estimator's state must agree.  On this project's machine they
-agree bit for bit (the kernel sums the small dot and matrix-vector products in the order of
-numpy's BLAS, with FMA); the assertions allow 1e-12 so that another BLAS does not fail them.
+agree bit for bit: the kernel sums the small dot and matrix-vector products in the order of
+numpy's OpenBLAS, with FMA (``sitl_plant.tick_kernel._dot3``), which the behaviour pin needs
+anyway.  The assertions allow 1e-12; a BLAS that sums otherwise gives ulp differences that
+the closed loop can grow past that over the flight (then the pin fails too), and the first
+failing quantity and time say where.
 """
 
 from __future__ import annotations
@@ -131,3 +134,30 @@ def test_that_the_compiled_tick_draws_each_sensors_normals_as_block_normals_does
         a.step_until(a.t_s + a.tick_s)
         b.step_until(b.t_s + b.tick_s)
     _assert_same(a, b)
+
+
+def test_that_the_kernels_small_sums_are_numpys():
+    """The assumption behind the bit-identity: the kernel's norms and 3 x 3 products equal
+    numpy's (``np.linalg.norm``, ``R.T @ a``, ``R @ a``) on this machine's BLAS."""
+    from numba import njit
+
+    from core.rotations import quat_to_matrix_normalised
+    from sitl_plant import tick_kernel as tk
+
+    @njit
+    def sums(a, q, r):
+        out = np.empty(8)
+        out[0] = tk._norm3(a[0], a[1], a[2])
+        out[1] = tk._norm4(q[0], q[1], q[2], q[3])
+        for i in range(3):
+            out[2 + i] = tk._dot3(r[0, i], r[1, i], r[2, i], a[0], a[1], a[2])
+            out[5 + i] = tk._row3(r[i, 0], r[i, 1], r[i, 2], a[0], a[1], a[2])
+        return out
+
+    rng = np.random.default_rng(11)
+    for _ in range(2000):
+        a = rng.standard_normal(3) * 10.0 ** rng.uniform(-3, 3)
+        q = rng.standard_normal(4)
+        r = quat_to_matrix_normalised(q)
+        ref = np.r_[np.linalg.norm(a), np.linalg.norm(q), r.T @ a, r @ a]
+        np.testing.assert_array_equal(sums(a, q, r), ref)
