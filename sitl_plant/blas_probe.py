@@ -50,9 +50,15 @@ class _SetAttributeAfterImport(importlib.abc.MetaPathFinder):
 
 
 class _Loader(importlib.abc.Loader):
+    """The package's own loader, with ``exec_module`` wrapped (everything else delegated:
+    ``get_filename``, ``get_resource_reader``, ...)."""
+
     def __init__(self, inner, exec_module) -> None:
         self._inner = inner
         self._exec = exec_module
+
+    def __getattr__(self, name):
+        return getattr(self._inner, name)
 
     def create_module(self, spec):
         return self._inner.create_module(spec)
