@@ -37,6 +37,7 @@ internal model of the motor fed with the commands actually sent.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -48,6 +49,14 @@ from core.vehicle import VehicleParams
 def _clip(a, lo, hi):
     """np.clip without its overhead on 4-vectors."""
     return np.minimum(np.maximum(a, lo), hi)
+
+
+def _clip_float(x: float, lo: float, hi: float) -> float:
+    """``_clip`` of one float, bit for bit: ``np.maximum(x, lo)`` is ``x`` if ``x > lo`` or
+    NaN, else ``lo`` (so ``-0.0`` against ``0.0`` gives ``0.0``, unlike ``max``); then
+    ``np.minimum`` the same way."""
+    x = lo if x <= lo else x
+    return hi if x >= hi else x
 
 
 # Rotor pattern of the thrust-space (7-2): columns T, tau_x, tau_y, tau_z (before scaling).
@@ -140,24 +149,52 @@ class Mixer:
     def yaw_coefficient_m(self) -> float:
         return yaw_torque_per_thrust_m(self.params)
 
+    @cached_property
+    def _yaw_gain(self) -> float:
+        """``4 s c_y``: the yaw term of the allocation is ``tau_z / _yaw_gain`` per rotor."""
+        return 4.0 * self.yaw_sign * self.yaw_coefficient_m
+
     # ---- thrust space ------------------------------------------------------------------------
+    # The per-step work is on Python floats in the order of operations of the numpy array code
+    # it replaced (bit-identical, kept as the reference in tests/test_mixer_floats.py): numpy
+    # calls on 4-element arrays cost ~1 us each.
     def allocate(self, thrust_n: float, torque_frd_n_m) -> np.ndarray:
         """Rotor thrusts (N) giving exactly ``thrust_n`` and ``torque_frd_n_m``, unclipped."""
         tx, ty, tz = (float(v) for v in torque_frd_n_m)
+        return np.array(self.allocate_floats(thrust_n, tx, ty, tz))
+
+    def allocate_floats(self, thrust_n: float, tx_n_m: float, ty_n_m: float,
+                        tz_n_m: float) -> tuple[float, float, float, float]:
+        """``allocate`` on floats: ``thrust_n / 4 + roll/pitch pattern + yaw pattern``."""
         two_l = 2.0 * self.params.arm_length_m
-        yaw_gain = 4.0 * self.yaw_sign * self.yaw_coefficient_m
-        rp = _ROLL * (tx / two_l) + _PITCH * (ty / two_l)
-        return thrust_n / 4.0 + rp + _YAW * (tz / yaw_gain)
+        r, p = tx_n_m / two_l, ty_n_m / two_l
+        y = tz_n_m / self._yaw_gain
+        b = thrust_n / 4.0
+        # the patterns' zero entries multiply too (0.0 * r): the sign of a zero, NaN
+        return (b + (0.0 * r + p) + y, b + (r + 0.0 * p) - y,
+                b + (0.0 * r - p) + y, b + (0.0 * p - r) - y)
 
     def rotor_thrusts(self, thrust_n: float, torque_frd_n_m) -> np.ndarray:
         """Rotor thrusts within ``[0, F_max]``: the exact allocation when it fits; otherwise
         roll/pitch kept (scaled only if they alone do not fit), collective shifted as little as
         needed, then as much of the yaw as fits."""
-        fmax = self.max_rotor_thrust_n
-        exact = self.allocate(thrust_n, torque_frd_n_m)
-        if exact.min() >= 0.0 and exact.max() <= fmax:
-            return exact
         tx, ty, tz = (float(v) for v in torque_frd_n_m)
+        return np.array(self.rotor_thrusts_floats(thrust_n, tx, ty, tz)[0])
+
+    def rotor_thrusts_floats(self, thrust_n: float, tx_n_m: float, ty_n_m: float,
+                             tz_n_m: float) -> tuple[tuple[float, ...], bool]:
+        """``rotor_thrusts`` on floats; also whether the exact allocation fitted (then the
+        achieved wrench is the demanded one: nothing was saturated)."""
+        fmax = self.max_rotor_thrust_n
+        f0, f1, f2, f3 = f = self.allocate_floats(thrust_n, tx_n_m, ty_n_m, tz_n_m)
+        # each comparison (np.min/np.max of the array: any NaN fails them all)
+        if (f0 >= 0.0 and f1 >= 0.0 and f2 >= 0.0 and f3 >= 0.0
+                and f0 <= fmax and f1 <= fmax and f2 <= fmax and f3 <= fmax):
+            return f, True
+        return self._desaturate(thrust_n, tx_n_m, ty_n_m, tz_n_m), False
+
+    def _desaturate(self, thrust_n, tx, ty, tz) -> tuple[float, ...]:
+        fmax = self.max_rotor_thrust_n
         two_l = 2.0 * self.params.arm_length_m
         r, p = tx / two_l, ty / two_l
         rp = [p, r, -p, -r]
@@ -174,10 +211,8 @@ class Mixer:
                 yi = si * y
                 k = min(k, (fmax - fi) / yi if yi > 0 else fi / -yi)
         k = max(k, 0.0)
-        return np.array(
-            [min(max(fi + k * si * y, 0.0), fmax)
-             for fi, si in zip(f, (1.0, -1.0, 1.0, -1.0), strict=True)]
-        )
+        return tuple(min(max(fi + k * si * y, 0.0), fmax)
+                     for fi, si in zip(f, (1.0, -1.0, 1.0, -1.0), strict=True))
 
     def wrench(self, rotor_thrust_n) -> tuple[float, np.ndarray]:
         """Rotor thrusts -> (collective thrust N, FRD torques N m), the model's torque law."""
@@ -195,13 +230,23 @@ class Mixer:
     # ---- voltage -----------------------------------------------------------------------------
     def thrusts_to_volts(self, rotor_thrust_n) -> np.ndarray:
         """Steady voltage giving each rotor thrust (clipped to ``[0, max_volts_v]``)."""
-        f = _clip(np.asarray(rotor_thrust_n, dtype=float), 0.0, self.max_rotor_thrust_n)
-        p = self.params
+        return np.array(self.thrusts_to_volts_floats([float(v) for v in rotor_thrust_n]))
+
+    def thrusts_to_volts_floats(self, rotor_thrust_n) -> list[float]:
+        """``thrusts_to_volts`` on floats (each clip as ``np.minimum(np.maximum(x, lo), hi)``:
+        ``_clip_float``)."""
+        fmax, vmax, p = self.max_rotor_thrust_n, self.max_volts_v, self.params
+        out = []
         if p.thrust_law == "kf-omega2":
-            v = p.steady_voltage_v(np.sqrt(f / p.kf_n_s2))
+            kf, a, b = p.kf_n_s2, p.motor_quad_v_s2, p.motor_speed_constant_v_s_per_rad
+            for f in rotor_thrust_n:
+                w = math.sqrt(_clip_float(f, 0.0, fmax) / kf)
+                out.append(_clip_float(a * (w * w) + b * w, 0.0, vmax))  # steady_voltage_v
         else:
-            v = np.sqrt(f / p.thrust_per_volt2_n)
-        return _clip(v, 0.0, self.max_volts_v)
+            k = p.thrust_per_volt2_n
+            for f in rotor_thrust_n:
+                out.append(_clip_float(math.sqrt(_clip_float(f, 0.0, fmax) / k), 0.0, vmax))
+        return out
 
     def volts_to_thrusts(self, volts) -> np.ndarray:
         """Steady rotor thrust of each voltage (the inverse of ``thrusts_to_volts``)."""
@@ -244,30 +289,60 @@ class MotorLead:
         return self._vss_hat.copy()
 
     def command(self, dt_s: float, vss_demand_v, omega_rad_s=None) -> np.ndarray:
-        demand = _clip(np.asarray(vss_demand_v, dtype=float), 0.0, self.max_volts_v)
+        return np.array(self.command_floats(dt_s, vss_demand_v, omega_rad_s))
+
+    def command_floats(self, dt_s: float, vss_demand_v, omega_rad_s=None) -> list[float]:
+        """``command`` on Python floats, in the order of operations of the array code it
+        replaced (bit-identical, tests/test_mixer_floats.py); the exponential of the coming
+        hold stays numpy's (``np.exp`` differs from ``math.exp`` in the last bit)."""
+        vmax = self.max_volts_v
+        demand = [_clip_float(float(v), 0.0, vmax) for v in vss_demand_v]
         if not self.enabled:
             return demand
         p = self.params
+        a, b = p.motor_quad_v_s2, p.motor_speed_constant_v_s_per_rad
         if omega_rad_s is not None:
-            omega = _clip(np.asarray(omega_rad_s, dtype=float), 0.0, p.max_motor_speed_rad_s)
-            vss = p.steady_voltage_v(omega)
+            wmax = p.max_motor_speed_rad_s
+            omega = [_clip_float(float(w), 0.0, wmax) for w in omega_rad_s]
+            vss = [a * (w * w) + b * w for w in omega]  # steady_voltage_v
         else:
-            vss = self._vss_hat
-            omega = p.steady_speed_rad_s(vss)
-        tau_m = motor_time_constant_s(omega, p)
-        volts = _clip(vss + (tau_m / self.tau_c_s) * (demand - vss), 0.0, self.max_volts_v)
-        self._advance(dt_s, vss, volts, tau_m)
+            vss = self._vss_hat.tolist()
+            omega = _steady_speeds(vss, a, b)
+        tau_m = _time_constants(omega, p)
+        tau_c = self.tau_c_s
+        volts = [_clip_float(v + (t / tau_c) * (d - v), 0.0, vmax)
+                 for v, t, d in zip(vss, tau_m, demand, strict=True)]
+        self._advance_floats(dt_s, vss, volts, tau_m)
         return volts
 
     def observe(self, dt_s: float, volts) -> None:
         """Advance the internal model by voltages sent by someone else (pass-through)."""
-        vss = self._vss_hat
-        tau_m = motor_time_constant_s(self.params.steady_speed_rad_s(vss), self.params)
-        self._advance(dt_s, vss, np.asarray(volts, dtype=float), tau_m)
+        p = self.params
+        vss = self._vss_hat.tolist()
+        tau_m = _time_constants(
+            _steady_speeds(vss, p.motor_quad_v_s2, p.motor_speed_constant_v_s_per_rad), p)
+        self._advance_floats(dt_s, vss, [float(v) for v in volts], tau_m)
 
-    def _advance(self, dt_s, vss, volts, tau_m) -> None:
-        # the coming hold, exact for a first-order lag
-        self._vss_hat = volts + (vss - volts) * np.exp(-max(dt_s, 0.0) / tau_m)
+    def _advance_floats(self, dt_s, vss, volts, tau_m) -> None:
+        # the coming hold, exact for a first-order lag: volts + (vss - volts) exp(-dt / tau_m)
+        # (the state stays an array: the FNN's compiled step updates it in place)
+        # (the division too: numpy's -inf/NaN, with its warning, for a zero time constant)
+        decay = np.exp(-max(dt_s, 0.0) / np.array(tau_m)).tolist()
+        self._vss_hat = np.array([u + (v - u) * e
+                                  for u, v, e in zip(volts, vss, decay, strict=True)])
+
+
+def _steady_speeds(volts, a: float, b: float) -> list[float]:
+    """``VehicleParams.steady_speed_rad_s`` on floats: ``(-b + sqrt(b^2 + 4 a max(v, 0)))
+    / (2 a)`` (``np.maximum``'s ``-0.0`` -> ``0.0``)."""
+    bb, a4, a2 = b * b, 4 * a, 2 * a
+    return [(-b + math.sqrt(bb + a4 * (0.0 if v <= 0.0 else v))) / a2 for v in volts]
+
+
+def _time_constants(omega, p: VehicleParams) -> list[float]:
+    """``motor_time_constant_s`` on floats."""
+    ke, a2, gain = p.motor_speed_constant_v_s_per_rad, 2.0 * p.motor_quad_v_s2, p.motor_gain
+    return [1.0 / (gain * (ke + a2 * (0.0 if w <= 0.0 else w))) for w in omega]
 
 
 __all__ = [

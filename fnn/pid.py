@@ -456,14 +456,14 @@ class _InnerCascade:
         self.use_measured_speed = m.use_measured_speed
         self.lead = MotorLead(params, m.closed_loop_time_constant_s, self.mixer.max_volts_v,
                               enabled=m.lag_compensation and params.has_motor_lag)
-        self._saturated = np.zeros(3, dtype=bool)
+        self._saturated = (False, False, False)
         self._seeded = False
         self.last_rate_demand = np.zeros(3)
 
     def reset(self) -> None:
         self.rate.reset()
         self.lead.reset()
-        self._saturated = np.zeros(3, dtype=bool)
+        self._saturated = (False, False, False)
         self._seeded = False
 
     def update(self, dt_s, estimate: StateEstimate, quaternion_demand, thrust_n,
@@ -471,10 +471,16 @@ class _InnerCascade:
         rate_demand = self.attitude.update(estimate.quaternion, quaternion_demand, rates_ff)
         self.last_rate_demand = rate_demand
         torque = self.rate.update(dt_s, estimate.rates_frd_rad_s, rate_demand, self._saturated)
-        f = self.mixer.rotor_thrusts(thrust_n, torque)
-        _, achieved = self.mixer.wrench(f)
-        self._saturated = np.abs(achieved - torque) > 1e-6 * (1.0 + np.abs(torque))
-        vss = self.mixer.thrusts_to_volts(f)
+        # the mixer and the lead on floats (bit-identical, tests/test_mixer_floats.py)
+        mixer = self.mixer
+        f, exact = mixer.rotor_thrusts_floats(thrust_n, *torque.tolist())
+        if exact:  # the allocation fitted: the achieved wrench is the demand, up to rounding
+            self._saturated = (False, False, False)
+        else:
+            _, achieved = mixer.wrench(np.array(f))
+            self._saturated = tuple(
+                (np.abs(achieved - torque) > 1e-6 * (1.0 + np.abs(torque))).tolist())
+        vss = mixer.thrusts_to_volts_floats(f)
         measured = estimate.motor_speed_rad_s
         if not self._seeded:
             # start the lead's motor model from the rotor speeds when telemetry has them
