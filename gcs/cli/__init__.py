@@ -14,7 +14,9 @@ from __future__ import annotations
 import atexit
 import gc
 import logging
+import os
 import sys
+import threading
 
 import typer
 
@@ -74,8 +76,46 @@ def _freeze_heap_at_exit() -> None:
     gc.freeze()
 
 
+#: the commands whose process ends through ``_exit_now`` (every file they write is closed
+#: before they return: the records, the tlog, metrics.json; the plots and replay children are
+#: detached processes)
+FAST_EXIT_COMMANDS = frozenset({"fly"})
+
+
+def _exit_now(code: int) -> None:
+    """End the process with ``code`` without tearing the interpreter down: stdout and stderr
+    flushed, the ``atexit`` handlers run (logging's, numba's finalizers, a library's flush),
+    then ``os._exit``.  The teardown it skips (a full collection of the heap, then every
+    module's objects freed one by one) took ~0.2 s of every ``gcs fly`` process under load
+    (docs/BENCHMARKS.md); nothing of it reaches a file the command wrote.  Returns (and the
+    process ends as usual) when another Python thread is still running or a flush fails."""
+    run_exitfuncs = getattr(atexit, "_run_exitfuncs", None)
+    if run_exitfuncs is None or threading.active_count() > 1:
+        return
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):  # e.g. a closed pipe: let the usual exit report it
+        return
+    atexit.unregister(_freeze_heap_at_exit)  # no teardown follows: nothing to spare it
+    run_exitfuncs()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    finally:
+        os._exit(code)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``gcs`` console script."""
+    """Entry point of the ``gcs`` console script.  Run as the process's command line (no
+    ``argv``), a ``FAST_EXIT_COMMANDS`` command ends the process itself (``_exit_now``)."""
+    code = _main(argv)
+    if argv is None and sys.argv[1:2] and sys.argv[1] in FAST_EXIT_COMMANDS:
+        _exit_now(code)
+    return code
+
+
+def _main(argv: list[str] | None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     # registered on every call, it runs at interpreter exit, before the atexit handlers that
     # were registered earlier (a library's, e.g. logging.shutdown); once is enough
