@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from core.estimate import StateEstimate
-from core.rotations import euler_to_quat, quat_to_euler
+from core.rotations import euler_to_quat, euler_to_quat_scalar, quat_to_euler
 
 
 @dataclass(frozen=True)
@@ -126,7 +126,17 @@ class StateEstimator:
             t_s=ground_now_s,
             position_ned_m=pos,
             velocity_ned_mps=vel.copy(),
-            quaternion=euler_to_quat(euler),
+            quaternion=_quaternion(euler),
             euler_rad=euler,
             rates_frd_rad_s=self._rates.copy(),
         )
+
+
+def _quaternion(euler_rad: np.ndarray) -> np.ndarray:
+    """``euler_to_quat`` of one attitude through its float form (``euler_to_quat_scalar``, the
+    same formulas: bit-identical, numpy's float64 sin and cos being the C library's,
+    tests/test_estimator.py), ~15x cheaper; numpy's for what ``math`` refuses (infinities)."""
+    try:
+        return np.array(euler_to_quat_scalar(*euler_rad.tolist()))
+    except ValueError:
+        return euler_to_quat(euler_rad)
