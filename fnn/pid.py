@@ -47,8 +47,6 @@ from fnn.mixer import (
     MotorLead,
     max_collective_thrust_n,
     motor_time_constant_s,
-    thrust_newtons_from_norm,
-    thrust_norm_from_newtons,
 )
 
 log = logging.getLogger(__name__)
@@ -238,6 +236,21 @@ def _clip_norm2(x: float, y: float, limit: float) -> tuple[float, float, bool]:
         s = limit / n
         return x * s, y * s, True
     return x, y, False
+
+
+class _ThrustScale:
+    """``fnn.mixer.thrust_norm_from_newtons`` / ``thrust_newtons_from_norm`` with the
+    parameters' maximum collective thrust computed once (the same expressions: ~9 us a call
+    each, most of it that maximum through numpy)."""
+
+    def __init__(self, params: VehicleParams) -> None:
+        self.max_collective_n = max_collective_thrust_n(params)
+
+    def norm_from_newtons(self, thrust_n: float) -> float:
+        return float(min(max(thrust_n / self.max_collective_n, 0.0), 1.0))
+
+    def newtons_from_norm(self, thrust_norm: float) -> float:
+        return float(min(max(thrust_norm, 0.0), 1.0)) * self.max_collective_n
 
 
 # ---- stages -------------------------------------------------------------------------------------
@@ -504,6 +517,7 @@ class OnboardPid:
         self.config = config if config is not None else load_pid_config()
         g = self.config.onboard
         self.params = params
+        self._thrust = _ThrustScale(params)
         self.clock = _Clocked(g.rate_hz)
         self.position = PositionLoop(g.position)
         self.velocity = VelocityLoop(g.velocity, params)
@@ -527,7 +541,7 @@ class OnboardPid:
         if isinstance(target, MotorTarget):
             return self.inner.passthrough(dt, target.volts)
         if isinstance(target, AttitudeTarget):
-            thrust = thrust_newtons_from_norm(target.thrust_norm, self.params)
+            thrust = self._thrust.newtons_from_norm(target.thrust_norm)
             self.last_attitude_demand = target
             return self.inner.update(dt, estimate, target.quaternion, thrust,
                                      target.body_rates_frd_rad_s)
@@ -537,7 +551,7 @@ class OnboardPid:
                                       target.acceleration_ned_mps2)
         self.last_attitude_demand = AttitudeTarget(
             quaternion=demand.quaternion,
-            thrust_norm=thrust_norm_from_newtons(demand.thrust_n, self.params),
+            thrust_norm=self._thrust.norm_from_newtons(demand.thrust_n),
         )
         return self.inner.update(dt, estimate, demand.quaternion, demand.thrust_n)
 
@@ -565,6 +579,7 @@ class PidController:
             self.config.offboard_attitude
         self.gains = g
         self.params = params
+        self._thrust = _ThrustScale(params)
         self.clock = _Clocked(g.rate_hz)
         self.position = PositionLoop(g.position)
         self.velocity = VelocityLoop(g.velocity, params)
@@ -593,7 +608,7 @@ class PidController:
                                       target.acceleration_ned_mps2)
         att = AttitudeTarget(
             quaternion=demand.quaternion,
-            thrust_norm=thrust_norm_from_newtons(demand.thrust_n, self.params),
+            thrust_norm=self._thrust.norm_from_newtons(demand.thrust_n),
         )
         self.last_attitude_demand = att
         if self.mode == ControlMode.OFFBOARD_ATTITUDE:
