@@ -247,6 +247,9 @@ class WireLayout:
     getter: Callable
     #: wire-order positions of the array fields, with their lengths
     arrays: tuple
+    #: for decoding a message without arrays: the declared-order values of the unpacked
+    #: tuple, in C (None: the message has arrays, ``unpack_plan`` builds its arguments)
+    args_getter: Callable | None = None
 
     @classmethod
     def of(cls, msg_cls) -> WireLayout | None:
@@ -268,9 +271,14 @@ class WireLayout:
         getter = operator.itemgetter(*names) if len(names) > 1 else (
             lambda d, k=names[0]: (d[k],))
         arrays = tuple((i, n) for i, (_, n) in enumerate(wire) if n)
+        args_getter = None
+        if not arrays:
+            tips = [tip for tip, _ in plan]
+            args_getter = operator.itemgetter(*tips) if len(tips) > 1 else (
+                lambda t, k=tips[0]: (t[k],))
         return cls(msg_cls, mid, bytes([msg_cls.crc_extra]), msg_cls.unpacker,
                    frozenset(msg_cls.fieldnames), wire, defaults, tuple(plan),
-                   struct.pack("<HB", mid & 0xFFFF, mid >> 16), getter, arrays)
+                   struct.pack("<HB", mid & 0xFFFF, mid >> 16), getter, arrays, args_getter)
 
     def payload(self, fields: dict) -> bytes:
         """The payload of a message with ``fields`` (raises as pymavlink would: KeyError for
@@ -297,6 +305,8 @@ class WireLayout:
         if len(payload) < size:
             payload = payload + bytes(size - len(payload))
         t = self.struct.unpack(payload[:size])
+        if self.args_getter is not None:
+            return self.cls(*self.args_getter(t))
         args = [t[tip] if n == 0 else list(t[tip:tip + n]) for tip, n in self.unpack_plan]
         return self.cls(*args)
 
@@ -430,13 +440,37 @@ class MavlinkCodec:
     # ---- decoding -----------------------------------------------------------------------------
     def decode(self, data: bytes) -> list[MavlinkMessage]:
         """Decode whole frames in ``data`` (a datagram, or frames cut by ``FrameSplitter``)."""
-        return [d.msg for d in self.decode_detailed(data)]
+        got = self._fast_messages(data)
+        if got is not None:
+            return got
+        return [d.msg for d in self.decode_detailed(data, fast=False)]
 
     def decode_pymavlink(self, data: bytes) -> list[MavlinkMessage]:
         """``decode`` through pymavlink's parser only (the reference of the fast path)."""
         return [d.msg for d in self.decode_detailed(data, fast=False)]
 
-    def _decode_fast(self, data: bytes) -> list[Decoded] | None:
+    def _fast_messages(self, data) -> list[MavlinkMessage] | None:
+        """The fast path of ``decode_detailed`` (its counters), messages only; None where it
+        does not apply (then ``decode_detailed(data, fast=False)`` parses and counts)."""
+        if self.signing_key is not None:
+            return None
+        try:
+            data = bytes(data)
+        except (TypeError, ValueError):
+            return None
+        if not data:
+            return None
+        try:
+            got = self._decode_fast(data)
+        except Exception:  # a payload pymavlink would refuse: let it say why
+            return None
+        if got is not None:
+            c = self.counters
+            c["bytes_received"] += len(data)
+            c["frames_received"] += len(got)
+        return got
+
+    def _decode_fast(self, data: bytes) -> list[MavlinkMessage] | None:
         """Whole, unsigned, CRC-good MAVLink 2 frames of fast-path messages, or None (then
         pymavlink parses the datagram, and counts whatever is wrong with it)."""
         n = len(data)
@@ -463,7 +497,7 @@ class MavlinkCodec:
             m._crc = crc
             m._header = _common.MAVLink_header(lay.msg_id, 0, data[i + 3], plen, data[i + 4],
                                                data[i + 5], data[i + 6])
-            out.append(Decoded(m, False, None))
+            out.append(m)
             i = end
         return out
 
@@ -474,16 +508,10 @@ class MavlinkCodec:
         except (TypeError, ValueError):
             self.counters["bad_frame"] += 1
             return out
-        if fast and self.signing_key is None and data:
-            try:
-                got = self._decode_fast(data)
-            except Exception:  # a payload pymavlink would refuse: let it say why
-                got = None
+        if fast:
+            got = self._fast_messages(data)
             if got is not None:
-                c = self.counters
-                c["bytes_received"] += len(data)
-                c["frames_received"] += len(got)
-                return got
+                return [Decoded(m, False, None) for m in got]
         self.counters["bytes_received"] += len(data)
         rx = self._rx
         rx.buf = bytearray()
