@@ -244,9 +244,20 @@ def record_tick(c: Craft, source: FrameSource, t: float) -> TruthSample | None:
     if "command_voltage_v" in sl:
         cmd = st.last_command
         if cmd is not None and not hasattr(cmd, "quaternion"):
-            row[sl["command_voltage_v"].start] = float(np.mean(cmd))
+            row[sl["command_voltage_v"].start] = mean_volts(cmd)
     rec.row_done()
     return sample
+
+
+def mean_volts(command) -> float:
+    """``float(np.mean(command))``, bit for bit: four voltages summed in order onto 0.0 (numpy
+    sums fewer than eight values one after the other from its identity: an all -0.0 command
+    means 0.0), then / 4, ~10x cheaper; numpy's for any other length
+    (tests/test_record_row.py)."""
+    if isinstance(command, np.ndarray) and command.shape == (4,):
+        a, b, c, d = command.tolist()
+        return (0.0 + a + b + c + d) / 4
+    return float(np.mean(command))
 
 
 def publish_tick(telemetry, c: Craft, source: FrameSource, sample: TruthSample | None,
