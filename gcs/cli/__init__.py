@@ -40,7 +40,7 @@ from gcs.cli import (
     vehicle,
 )
 
-app = typer.Typer(
+_APP_SETTINGS = dict(
     name="gcs",
     help="fnn-gcs: ground station, SITL quad-rotor and emulated link.",
     no_args_is_help=True,
@@ -48,6 +48,7 @@ app = typer.Typer(
     add_completion=False,
     rich_markup_mode=None,  # click's plain help: rendering it with rich costs ~0.13 s
 )
+app = typer.Typer(**_APP_SETTINGS)
 app.add_typer(plant.app, name="plant")
 app.add_typer(bench.app, name="bench")
 app.command("fly")(fly.fly_command)
@@ -65,6 +66,27 @@ app.command("train")(train.train)
 app.command("eval")(evaluate.eval_command)
 app.command("sweep")(sweep.sweep_command)
 app.command("demo")(demo.demo)
+
+
+#: commands parsed by a group that holds them alone (``_app_for``)
+ALONE_COMMANDS = {"fly": fly.fly_command}
+
+
+def _app_for(args: list[str]) -> typer.Typer:
+    """The app that parses ``args``: for a command of ``ALONE_COMMANDS`` a group with that
+    command alone (the same parameters, usage line, help and errors), so typer does not build
+    the click commands of all the others first (~27 ms of every ``gcs fly`` process)."""
+    callback = ALONE_COMMANDS.get(args[0]) if args else None
+    if callback is None:
+        return app
+    alone = typer.Typer(**_APP_SETTINGS)
+    alone.callback()(_no_options)  # a group, as ``app`` is: ``gcs fly ...`` parses the same
+    alone.command(args[0])(callback)
+    return alone
+
+
+def _no_options() -> None:
+    """fnn-gcs: ground station, SITL quad-rotor and emulated link."""
 
 
 def _freeze_heap_at_exit() -> None:
@@ -128,7 +150,7 @@ def _main(argv: list[str] | None) -> int:
 
         compile_notice.install()
     try:
-        app(args=args, standalone_mode=False)
+        _app_for(args)(args=args, standalone_mode=False)
     except typer.Exit as exc:
         return exc.exit_code
     except typer.Abort:
