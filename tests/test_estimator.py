@@ -1,6 +1,7 @@
-"""The ground station's estimate (``gcs.ground.estimator``): its quaternion, built from the
-Euler angles on floats, is ``core.rotations.euler_to_quat``'s bit for bit (the behaviour pin,
-tests/test_behaviour_pin.py, depends on it)."""
+"""The ground station's estimate (``gcs.ground.estimator``) on floats against the numpy code it
+replaced: its quaternion, built from the Euler angles, is ``core.rotations.euler_to_quat``'s
+and its velocity, differentiated from the position stream, the array code's, bit for bit (the
+behaviour pin, tests/test_behaviour_pin.py, depends on it)."""
 
 from __future__ import annotations
 
@@ -44,3 +45,39 @@ def test_an_infinite_angle_falls_back_to_numpy():
     with np.errstate(invalid="ignore"):
         q = est.estimate(0.0).quaternion
         assert _same(q, euler_to_quat(np.array([math.inf, 0.1, -0.2])))
+
+
+class VelocityRef:
+    """``StateEstimator.on_local_position``'s velocity as the array code computed it."""
+
+    def __init__(self, k: float) -> None:
+        self.k, self.pos, self.t, self.vel = k, None, None, np.zeros(3)
+
+    def on(self, msg) -> None:
+        t = msg.time_boot_ms * 1e-3
+        p = np.array([msg.x, msg.y, msg.z], dtype=float)
+        if self.pos is not None and self.t is not None and t > self.t:
+            raw = (p - self.pos) / (t - self.t)
+            alpha = (t - self.t) / (self.k + (t - self.t)) if self.k > 0 else 1.0
+            self.vel = self.vel + alpha * (raw - self.vel)
+        if self.t is None or t >= self.t:
+            self.pos, self.t = p, t
+
+
+def test_the_velocity_is_the_array_codes_bit_for_bit():
+    rng = np.random.default_rng(13)
+    for k in (0.01, 0.0, 0.2):
+        est, ref = StateEstimator(EstimatorConfig(velocity_filter_s=k)), VelocityRef(k)
+        t_ms = 0
+        for i in range(20000):
+            t_ms += int(rng.choice([4, 4, 20, 0, -4, 1]))  # repeats and reordered samples too
+            xyz = (rng.normal(size=3) * 10 ** rng.uniform(-3, 2)).tolist()
+            if i % 89 == 0:
+                xyz[rng.integers(3)] = float(rng.choice([0.0, -0.0, math.nan]))
+            if i % 250 == 0:
+                xyz = [float(rng.integers(-5, 5)) for _ in range(3)]  # exact values, ints
+            msg = SimpleNamespace(time_boot_ms=max(t_ms, 0), x=xyz[0], y=xyz[1], z=xyz[2],
+                                  vx=0.1, vy=0.2, vz=-0.3)
+            est.on_local_position(msg)
+            ref.on(msg)
+            assert _same(est._vel, ref.vel) and _same(est._pos, ref.pos)

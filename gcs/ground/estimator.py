@@ -56,13 +56,19 @@ class StateEstimator:
     # ---- inputs ---------------------------------------------------------------------------
     def on_local_position(self, msg) -> None:
         t = msg.time_boot_ms * 1e-3
-        p = np.array([msg.x, msg.y, msg.z], dtype=float)
+        x, y, z = float(msg.x), float(msg.y), float(msg.z)
+        p = np.array([x, y, z])
         self._vehicle_vel = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
         if self._pos is not None and self._pos_t is not None and t > self._pos_t:
-            raw = (p - self._pos) / (t - self._pos_t)
+            # the filtered difference per axis on floats, in the array code's order
+            # (bit-identical, tests/test_estimator.py)
+            dt = t - self._pos_t
             k = self.config.velocity_filter_s
-            alpha = (t - self._pos_t) / (k + (t - self._pos_t)) if k > 0 else 1.0
-            self._vel = self._vel + alpha * (raw - self._vel)
+            alpha = dt / (k + dt) if k > 0 else 1.0
+            (x0, y0, z0), (u, v, w) = self._pos.tolist(), self._vel.tolist()
+            self._vel = np.array([u + alpha * ((x - x0) / dt - u),
+                                  v + alpha * ((y - y0) / dt - v),
+                                  w + alpha * ((z - z0) / dt - w)])
         if self._pos_t is None or t >= self._pos_t:
             self._pos, self._pos_t = p, t
             self.samples += 1

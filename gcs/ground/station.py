@@ -335,7 +335,8 @@ class GroundStation:
         else:
             vmax = self.params.max_motor_voltage_v
             # min(max(...)) is np.clip's result, -0.0 and NaN included, without its call
-            controls = [float(min(max(v / vmax, 0.0), 1.0)) for v in np.asarray(cmd, float)]
+            controls = [float(min(max(v / vmax, 0.0), 1.0))
+                        for v in np.asarray(cmd, float).tolist()]
             self._send(out, "SET_ACTUATOR_CONTROL_TARGET", now_s,
                        time_usec=int(now_s * 1e6), group_mlx=0,
                        target_system=c.target_system, target_component=c.target_component,
