@@ -170,3 +170,37 @@ def test_that_the_fnn_attitude_loop_flies_inside_the_vehicle():
 def test_that_an_unknown_onboard_controller_is_bad_input(capsys):
     code = main(["fly", SHORT, "--onboard", "magic", "--no-zenoh", "--json"])
     assert code == 2 and "--onboard" in capsys.readouterr().err
+
+
+def test_that_gcs_fly_as_a_process_ends_itself_with_its_files_whole(tmp_path):
+    """``gcs fly`` run as the process's command line ends through ``os._exit`` after its
+    atexit handlers (``gcs.cli._exit_now``): its exit code, its last stdout line and every
+    file it wrote are whole, as after the usual interpreter exit; bad input still exits 2."""
+    import os
+    import subprocess
+    import sys
+
+    import pyarrow.parquet as pq
+
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, PYTHONPATH=str(root))
+    marker = tmp_path / "atexit-ran"
+    code = ("import atexit, sys\n"
+            f"atexit.register(lambda: open({str(marker)!r}, 'w').write('ok'))\n"
+            "from gcs.cli import main\nsys.exit(main())\n")
+    out = tmp_path / "run"
+    done = subprocess.run([sys.executable, "-c", code, "fly", SHORT, "--json", "--quiet",
+                           "--no-zenoh", "--plots", "none", "--no-replay", "--out", str(out)],
+                          capture_output=True, text=True, env=env, cwd=root, timeout=300)
+    assert done.returncode == 0, done.stderr
+    metrics = json.loads(done.stdout.strip().splitlines()[-1])
+    assert metrics["completed"]
+    assert marker.read_text() == "ok"  # the atexit handlers ran
+    csv_rows = (out / "timeseries.csv").read_text().strip().splitlines()
+    assert len(csv_rows) - 1 == pq.read_table(out / "timeseries.parquet").num_rows > 100
+    assert json.loads((out / "metrics.json").read_text())
+    assert (out / "gcs.tlog").stat().st_size > 0
+    bad = subprocess.run([sys.executable, "-c", code, "fly", SHORT, "--seed", "-1",
+                          "--no-zenoh"], capture_output=True, text=True, env=env, cwd=root,
+                         timeout=120)
+    assert bad.returncode == 2 and "--seed" in bad.stderr
