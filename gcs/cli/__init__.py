@@ -1,6 +1,7 @@
 """The ``gcs`` command line: the composition root of the project.
 
-One module per command (``gcs/cli/<command>.py``), registered here.  A command module imports
+One module per command (``gcs/cli/<command>.py``), registered here (``full_app``, built on first
+use: ``gcs fly`` parses with its command alone, ``_app_for``).  A command module imports
 only typer, the standard library and ``core`` at its top; what a command needs (the plant, the
 controllers, zenoh, matplotlib...) it imports inside its function, so ``gcs --help`` and a
 command's ``--help`` load none of it.
@@ -22,23 +23,7 @@ import typer
 
 from core.errors import BAD_INPUT_ERRORS
 from gcs import errors as gcs_errors
-from gcs.cli import (
-    bench,
-    demo,
-    evaluate,
-    fly,
-    fly_swarm,
-    latency,
-    link,
-    monitor,
-    plant,
-    replay,
-    report,
-    sitl,
-    sweep,
-    train,
-    vehicle,
-)
+from gcs.cli import fly
 
 _APP_SETTINGS = dict(
     name="gcs",
@@ -48,24 +33,58 @@ _APP_SETTINGS = dict(
     add_completion=False,
     rich_markup_mode=None,  # click's plain help: rendering it with rich costs ~0.13 s
 )
-app = typer.Typer(**_APP_SETTINGS)
-app.add_typer(plant.app, name="plant")
-app.add_typer(bench.app, name="bench")
-app.command("fly")(fly.fly_command)
-app.command("fly-swarm")(fly_swarm.fly_swarm_command)
-app.command("link")(link.link)
-app.command("latency")(latency.latency)
-app.command("status")(vehicle.status)
-app.add_typer(vehicle.params_app, name="params")
-app.command("report")(report.report)
-app.command("replay")(replay.replay)
-app.command("sitl")(sitl.sitl)
-app.command("monitor")(monitor.monitor)
-app.command("zenoh-router")(monitor.zenoh_router)
-app.command("train")(train.train)
-app.command("eval")(evaluate.eval_command)
-app.command("sweep")(sweep.sweep_command)
-app.command("demo")(demo.demo)
+_APP: typer.Typer | None = None
+
+
+def full_app() -> typer.Typer:
+    """The ``gcs`` app with every command (``gcs.cli.app``), built on first use: its command
+    modules are imported then, not by ``gcs fly`` (which parses with ``_app_for``)."""
+    global _APP
+    if _APP is not None:
+        return _APP
+    from gcs.cli import (
+        bench,
+        demo,
+        evaluate,
+        fly_swarm,
+        latency,
+        link,
+        monitor,
+        plant,
+        replay,
+        report,
+        sitl,
+        sweep,
+        train,
+        vehicle,
+    )
+
+    app = typer.Typer(**_APP_SETTINGS)
+    app.add_typer(plant.app, name="plant")
+    app.add_typer(bench.app, name="bench")
+    app.command("fly")(fly.fly_command)
+    app.command("fly-swarm")(fly_swarm.fly_swarm_command)
+    app.command("link")(link.link)
+    app.command("latency")(latency.latency)
+    app.command("status")(vehicle.status)
+    app.add_typer(vehicle.params_app, name="params")
+    app.command("report")(report.report)
+    app.command("replay")(replay.replay)
+    app.command("sitl")(sitl.sitl)
+    app.command("monitor")(monitor.monitor)
+    app.command("zenoh-router")(monitor.zenoh_router)
+    app.command("train")(train.train)
+    app.command("eval")(evaluate.eval_command)
+    app.command("sweep")(sweep.sweep_command)
+    app.command("demo")(demo.demo)
+    _APP = app
+    return app
+
+
+def __getattr__(name: str):
+    if name == "app":
+        return full_app()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 #: commands parsed by a group that holds them alone (``_app_for``)
@@ -75,10 +94,11 @@ ALONE_COMMANDS = {"fly": fly.fly_command}
 def _app_for(args: list[str]) -> typer.Typer:
     """The app that parses ``args``: for a command of ``ALONE_COMMANDS`` a group with that
     command alone (the same parameters, usage line, help and errors), so typer does not build
-    the click commands of all the others first (~27 ms of every ``gcs fly`` process)."""
+    the click commands of all the others first (~27 ms of every ``gcs fly`` process), nor
+    imports their modules (``full_app``)."""
     callback = ALONE_COMMANDS.get(args[0]) if args else None
     if callback is None:
-        return app
+        return full_app()
     alone = typer.Typer(**_APP_SETTINGS)
     alone.callback()(_no_options)  # a group, as ``app`` is: ``gcs fly ...`` parses the same
     alone.command(args[0])(callback)
