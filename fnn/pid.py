@@ -216,6 +216,14 @@ def attitude_error_frd(quaternion, quaternion_demand) -> np.ndarray:
                                           [float(v) for v in quaternion_demand]))
 
 
+def _floats(v) -> list[float]:
+    """The values of a vector as Python floats: ``tolist()`` of a float64 array (~0.2 us),
+    else ``float`` of each (~1 us for three)."""
+    if type(v) is np.ndarray and v.dtype == np.float64:
+        return v.tolist()
+    return [float(x) for x in v]
+
+
 def _clip_norm(v: np.ndarray, limit: float) -> tuple[np.ndarray, bool]:
     n = float(np.linalg.norm(v))
     if n > limit:
@@ -266,10 +274,10 @@ class PositionLoop:
     def update(self, position_ned_m: np.ndarray, target: PositionTarget) -> np.ndarray:
         # Python floats in numpy's order of operations (bit-identical); the norm stays numpy's
         g = self.gains
-        v0, v1, v2 = (float(x) for x in target.velocity_ned_mps)
+        v0, v1, v2 = _floats(target.velocity_ned_mps)
         if target.position_ned_m is not None:
-            t0, t1, t2 = (float(x) for x in target.position_ned_m)
-            p0, p1, p2 = (float(x) for x in position_ned_m)
+            t0, t1, t2 = _floats(target.position_ned_m)
+            p0, p1, p2 = _floats(position_ned_m)
             kh = g.kp_horizontal_1_s
             v0 += kh * (t0 - p0)
             v1 += kh * (t1 - p1)
@@ -315,10 +323,10 @@ class VelocityLoop:
         # Python floats in numpy's order of operations (bit-identical to the array code this
         # replaced, tests/test_pid_floats.py); norms and dots stay numpy's (BLAS)
         g, p = self.gains, self.params
-        d0, d1, d2 = (float(x) for x in velocity_demand_ned_mps)
-        m0, m1, m2 = (float(x) for x in velocity_ned_mps)
+        d0, d1, d2 = _floats(velocity_demand_ned_mps)
+        m0, m1, m2 = _floats(velocity_ned_mps)
         e0, e1, e2 = d0 - m0, d1 - m1, d2 - m2
-        i0, i1, i2 = (float(x) for x in self.integral_mps2)
+        i0, i1, i2 = _floats(self.integral_mps2)
         kh, kv = g.kp_horizontal_1_s, g.kp_vertical_1_s
         # _drag_feedforward: (c * area) * |v| * v, area (A_h, A_h, 0)
         c = g.drag_feedforward * 0.5 * p.air_density_kg_m3 / p.mass_kg
@@ -328,7 +336,7 @@ class VelocityLoop:
         a1 = kh * e1 + i1 + ca * abs(d1) * d1
         a2 = kv * e2 + i2 + cz * abs(d2) * d2
         if acceleration_ff_ned_mps2 is not None:
-            f0, f1, f2 = (float(x) for x in acceleration_ff_ned_mps2)
+            f0, f1, f2 = _floats(acceleration_ff_ned_mps2)
             a0, a1, a2 = a0 + f0, a1 + f1, a2 + f2
         m = p.mass_kg
         f_up_raw = m * (p.gravity_mps2 - a2)
@@ -371,12 +379,11 @@ class AttitudeLoop:
 
     def update(self, quaternion, quaternion_demand, rates_ff_frd_rad_s=None) -> np.ndarray:
         g = self.gains
-        x, y, z = attitude_error_scalar([float(v) for v in quaternion],
-                                        [float(v) for v in quaternion_demand])
+        x, y, z = attitude_error_scalar(_floats(quaternion), _floats(quaternion_demand))
         kr = g.kp_roll_pitch_1_s
         r0, r1, r2 = kr * x, kr * y, g.kp_yaw_1_s * z
         if rates_ff_frd_rad_s is not None:
-            f0, f1, f2 = (float(v) for v in rates_ff_frd_rad_s)
+            f0, f1, f2 = _floats(rates_ff_frd_rad_s)
             r0, r1, r2 = r0 + f0, r1 + f1, r2 + f2
         rp = math.radians(g.max_rate_roll_pitch_deg_s)
         ry = math.radians(g.max_rate_yaw_deg_s)
@@ -409,10 +416,10 @@ class RateLoop:
     def update(self, dt_s, rates_frd_rad_s, rate_demand_frd_rad_s, saturated=None) -> np.ndarray:
         # per axis on Python floats, in the order of the array code this replaced
         # (bit-identical, tests/test_pid_floats.py)
-        w = [float(v) for v in rates_frd_rad_s]
-        err = [d - wi for d, wi in zip((float(v) for v in rate_demand_frd_rad_s), w,
+        w = _floats(rates_frd_rad_s)
+        err = [d - wi for d, wi in zip(_floats(rate_demand_frd_rad_s), w,
                                        strict=True)]
-        filt = [float(v) for v in self._accel_filtered]
+        filt = _floats(self._accel_filtered)
         if self._last_rates is not None and dt_s > 0:
             a = 1.0 - math.exp(-2 * math.pi * self.gains.derivative_cutoff_hz * dt_s)
             filt = [f + a * ((wi - li) / dt_s - f)
@@ -420,7 +427,7 @@ class RateLoop:
             self._accel_filtered = filt
         self._last_rates = w
         kp, ki, kd = self._kp, self._ki, self._kd
-        integral = [float(v) for v in self.integral_rad_s2]
+        integral = _floats(self.integral_rad_s2)
         alpha = [kp[i] * err[i] + integral[i] - kd[i] * filt[i] for i in range(3)]
         step = [ki[i] * err[i] * dt_s for i in range(3)]
         if saturated is not None:
