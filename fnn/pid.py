@@ -47,8 +47,6 @@ from fnn.mixer import (
     MotorLead,
     max_collective_thrust_n,
     motor_time_constant_s,
-    thrust_newtons_from_norm,
-    thrust_norm_from_newtons,
 )
 
 log = logging.getLogger(__name__)
@@ -218,6 +216,14 @@ def attitude_error_frd(quaternion, quaternion_demand) -> np.ndarray:
                                           [float(v) for v in quaternion_demand]))
 
 
+def _floats(v) -> list[float]:
+    """The values of a vector as Python floats: ``tolist()`` of a float64 array (~0.2 us),
+    else ``float`` of each (~1 us for three)."""
+    if type(v) is np.ndarray and v.dtype == np.float64:
+        return v.tolist()
+    return [float(x) for x in v]
+
+
 def _clip_norm(v: np.ndarray, limit: float) -> tuple[np.ndarray, bool]:
     n = float(np.linalg.norm(v))
     if n > limit:
@@ -240,6 +246,21 @@ def _clip_norm2(x: float, y: float, limit: float) -> tuple[float, float, bool]:
     return x, y, False
 
 
+class _ThrustScale:
+    """``fnn.mixer.thrust_norm_from_newtons`` / ``thrust_newtons_from_norm`` with the
+    parameters' maximum collective thrust computed once (the same expressions: ~9 us a call
+    each, most of it that maximum through numpy)."""
+
+    def __init__(self, params: VehicleParams) -> None:
+        self.max_collective_n = max_collective_thrust_n(params)
+
+    def norm_from_newtons(self, thrust_n: float) -> float:
+        return float(min(max(thrust_n / self.max_collective_n, 0.0), 1.0))
+
+    def newtons_from_norm(self, thrust_norm: float) -> float:
+        return float(min(max(thrust_norm, 0.0), 1.0)) * self.max_collective_n
+
+
 # ---- stages -------------------------------------------------------------------------------------
 class PositionLoop:
     """Position error -> velocity demand (NED), horizontal speed <= ``max_horizontal_speed``."""
@@ -253,10 +274,10 @@ class PositionLoop:
     def update(self, position_ned_m: np.ndarray, target: PositionTarget) -> np.ndarray:
         # Python floats in numpy's order of operations (bit-identical); the norm stays numpy's
         g = self.gains
-        v0, v1, v2 = (float(x) for x in target.velocity_ned_mps)
+        v0, v1, v2 = _floats(target.velocity_ned_mps)
         if target.position_ned_m is not None:
-            t0, t1, t2 = (float(x) for x in target.position_ned_m)
-            p0, p1, p2 = (float(x) for x in position_ned_m)
+            t0, t1, t2 = _floats(target.position_ned_m)
+            p0, p1, p2 = _floats(position_ned_m)
             kh = g.kp_horizontal_1_s
             v0 += kh * (t0 - p0)
             v1 += kh * (t1 - p1)
@@ -302,10 +323,10 @@ class VelocityLoop:
         # Python floats in numpy's order of operations (bit-identical to the array code this
         # replaced, tests/test_pid_floats.py); norms and dots stay numpy's (BLAS)
         g, p = self.gains, self.params
-        d0, d1, d2 = (float(x) for x in velocity_demand_ned_mps)
-        m0, m1, m2 = (float(x) for x in velocity_ned_mps)
+        d0, d1, d2 = _floats(velocity_demand_ned_mps)
+        m0, m1, m2 = _floats(velocity_ned_mps)
         e0, e1, e2 = d0 - m0, d1 - m1, d2 - m2
-        i0, i1, i2 = (float(x) for x in self.integral_mps2)
+        i0, i1, i2 = _floats(self.integral_mps2)
         kh, kv = g.kp_horizontal_1_s, g.kp_vertical_1_s
         # _drag_feedforward: (c * area) * |v| * v, area (A_h, A_h, 0)
         c = g.drag_feedforward * 0.5 * p.air_density_kg_m3 / p.mass_kg
@@ -315,7 +336,7 @@ class VelocityLoop:
         a1 = kh * e1 + i1 + ca * abs(d1) * d1
         a2 = kv * e2 + i2 + cz * abs(d2) * d2
         if acceleration_ff_ned_mps2 is not None:
-            f0, f1, f2 = (float(x) for x in acceleration_ff_ned_mps2)
+            f0, f1, f2 = _floats(acceleration_ff_ned_mps2)
             a0, a1, a2 = a0 + f0, a1 + f1, a2 + f2
         m = p.mass_kg
         f_up_raw = m * (p.gravity_mps2 - a2)
@@ -358,12 +379,11 @@ class AttitudeLoop:
 
     def update(self, quaternion, quaternion_demand, rates_ff_frd_rad_s=None) -> np.ndarray:
         g = self.gains
-        x, y, z = attitude_error_scalar([float(v) for v in quaternion],
-                                        [float(v) for v in quaternion_demand])
+        x, y, z = attitude_error_scalar(_floats(quaternion), _floats(quaternion_demand))
         kr = g.kp_roll_pitch_1_s
         r0, r1, r2 = kr * x, kr * y, g.kp_yaw_1_s * z
         if rates_ff_frd_rad_s is not None:
-            f0, f1, f2 = (float(v) for v in rates_ff_frd_rad_s)
+            f0, f1, f2 = _floats(rates_ff_frd_rad_s)
             r0, r1, r2 = r0 + f0, r1 + f1, r2 + f2
         rp = math.radians(g.max_rate_roll_pitch_deg_s)
         ry = math.radians(g.max_rate_yaw_deg_s)
@@ -396,10 +416,10 @@ class RateLoop:
     def update(self, dt_s, rates_frd_rad_s, rate_demand_frd_rad_s, saturated=None) -> np.ndarray:
         # per axis on Python floats, in the order of the array code this replaced
         # (bit-identical, tests/test_pid_floats.py)
-        w = [float(v) for v in rates_frd_rad_s]
-        err = [d - wi for d, wi in zip((float(v) for v in rate_demand_frd_rad_s), w,
+        w = _floats(rates_frd_rad_s)
+        err = [d - wi for d, wi in zip(_floats(rate_demand_frd_rad_s), w,
                                        strict=True)]
-        filt = [float(v) for v in self._accel_filtered]
+        filt = _floats(self._accel_filtered)
         if self._last_rates is not None and dt_s > 0:
             a = 1.0 - math.exp(-2 * math.pi * self.gains.derivative_cutoff_hz * dt_s)
             filt = [f + a * ((wi - li) / dt_s - f)
@@ -407,7 +427,7 @@ class RateLoop:
             self._accel_filtered = filt
         self._last_rates = w
         kp, ki, kd = self._kp, self._ki, self._kd
-        integral = [float(v) for v in self.integral_rad_s2]
+        integral = _floats(self.integral_rad_s2)
         alpha = [kp[i] * err[i] + integral[i] - kd[i] * filt[i] for i in range(3)]
         step = [ki[i] * err[i] * dt_s for i in range(3)]
         if saturated is not None:
@@ -456,14 +476,14 @@ class _InnerCascade:
         self.use_measured_speed = m.use_measured_speed
         self.lead = MotorLead(params, m.closed_loop_time_constant_s, self.mixer.max_volts_v,
                               enabled=m.lag_compensation and params.has_motor_lag)
-        self._saturated = np.zeros(3, dtype=bool)
+        self._saturated = (False, False, False)
         self._seeded = False
         self.last_rate_demand = np.zeros(3)
 
     def reset(self) -> None:
         self.rate.reset()
         self.lead.reset()
-        self._saturated = np.zeros(3, dtype=bool)
+        self._saturated = (False, False, False)
         self._seeded = False
 
     def update(self, dt_s, estimate: StateEstimate, quaternion_demand, thrust_n,
@@ -471,10 +491,16 @@ class _InnerCascade:
         rate_demand = self.attitude.update(estimate.quaternion, quaternion_demand, rates_ff)
         self.last_rate_demand = rate_demand
         torque = self.rate.update(dt_s, estimate.rates_frd_rad_s, rate_demand, self._saturated)
-        f = self.mixer.rotor_thrusts(thrust_n, torque)
-        _, achieved = self.mixer.wrench(f)
-        self._saturated = np.abs(achieved - torque) > 1e-6 * (1.0 + np.abs(torque))
-        vss = self.mixer.thrusts_to_volts(f)
+        # the mixer and the lead on floats (bit-identical, tests/test_mixer_floats.py)
+        mixer = self.mixer
+        f, exact = mixer.rotor_thrusts_floats(thrust_n, *torque.tolist())
+        if exact:  # the allocation fitted: the achieved wrench is the demand, up to rounding
+            self._saturated = (False, False, False)
+        else:
+            _, achieved = mixer.wrench(np.array(f))
+            self._saturated = tuple(
+                (np.abs(achieved - torque) > 1e-6 * (1.0 + np.abs(torque))).tolist())
+        vss = mixer.thrusts_to_volts_floats(f)
         measured = estimate.motor_speed_rad_s
         if not self._seeded:
             # start the lead's motor model from the rotor speeds when telemetry has them
@@ -498,6 +524,7 @@ class OnboardPid:
         self.config = config if config is not None else load_pid_config()
         g = self.config.onboard
         self.params = params
+        self._thrust = _ThrustScale(params)
         self.clock = _Clocked(g.rate_hz)
         self.position = PositionLoop(g.position)
         self.velocity = VelocityLoop(g.velocity, params)
@@ -521,7 +548,7 @@ class OnboardPid:
         if isinstance(target, MotorTarget):
             return self.inner.passthrough(dt, target.volts)
         if isinstance(target, AttitudeTarget):
-            thrust = thrust_newtons_from_norm(target.thrust_norm, self.params)
+            thrust = self._thrust.newtons_from_norm(target.thrust_norm)
             self.last_attitude_demand = target
             return self.inner.update(dt, estimate, target.quaternion, thrust,
                                      target.body_rates_frd_rad_s)
@@ -531,7 +558,7 @@ class OnboardPid:
                                       target.acceleration_ned_mps2)
         self.last_attitude_demand = AttitudeTarget(
             quaternion=demand.quaternion,
-            thrust_norm=thrust_norm_from_newtons(demand.thrust_n, self.params),
+            thrust_norm=self._thrust.norm_from_newtons(demand.thrust_n),
         )
         return self.inner.update(dt, estimate, demand.quaternion, demand.thrust_n)
 
@@ -559,6 +586,7 @@ class PidController:
             self.config.offboard_attitude
         self.gains = g
         self.params = params
+        self._thrust = _ThrustScale(params)
         self.clock = _Clocked(g.rate_hz)
         self.position = PositionLoop(g.position)
         self.velocity = VelocityLoop(g.velocity, params)
@@ -587,7 +615,7 @@ class PidController:
                                       target.acceleration_ned_mps2)
         att = AttitudeTarget(
             quaternion=demand.quaternion,
-            thrust_norm=thrust_norm_from_newtons(demand.thrust_n, self.params),
+            thrust_norm=self._thrust.norm_from_newtons(demand.thrust_n),
         )
         self.last_attitude_demand = att
         if self.mode == ControlMode.OFFBOARD_ATTITUDE:
