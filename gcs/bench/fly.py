@@ -1,12 +1,19 @@
 """``gcs bench fly``: how fast ``gcs fly MISSION --lockstep`` runs, as a whole process.
 
-Each repeat starts ``gcs fly MISSION --lockstep --json --quiet --out TMP`` as a child process
-(zenoh on, listening on a free loopback port, and again with ``--no-zenoh``) and records two
+Each repeat starts ``gcs fly MISSION --lockstep --json --quiet --out TMP --no-replay --plots
+none`` as a child process (zenoh on, listening on a free loopback port, and again with
+``--no-zenoh``) and records two
 figures: the flight's own ``realtime_factor`` (simulated time over the loop's wall time) and a
 stopwatch around the whole process (simulated time over the process's wall time: interpreter
 start, imports, set-up, the flight, the records, exit).  Reported: the medians, the ratio of
 the two configurations, and the machine load (``os.getloadavg``) before and after.
 ``gcs --help`` is timed the same way.
+
+The records (CSV, Parquet, tlog, metrics) are written as in any ``gcs fly --out``; the plots and
+the 3-D replay are left out because ``gcs fly`` draws them in detached children after it has
+exited: they are not part of the process the stopwatch times, and on two cores they would
+still be drawing while the next repeat runs (measured: the same tree at x7.2 and x12.7 five
+minutes apart when they were left on).
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ def _gcs(*args: str) -> list[str]:
 def time_fly(mission: str, zenoh: bool, out_dir: Path) -> dict:
     """One ``gcs fly`` child: its realtime factor and the stopwatch factor."""
     cmd = _gcs("fly", mission, "--lockstep", "--json", "--quiet", "--out", str(out_dir),
+               "--no-replay", "--plots", "none",
                *(("--zenoh-listen", "tcp/127.0.0.1:0") if zenoh else ("--no-zenoh",)))
     t0 = time.perf_counter()
     done = subprocess.run(cmd, capture_output=True, text=True, check=False)
