@@ -19,8 +19,14 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 $(PY):
 	$(PYTHON) -m venv $(VENV)
 
+# An editable install leaves the sources uncompiled; an interpreter run with
+# PYTHONDONTWRITEBYTECODE (as here) would then compile ~100 modules in every process (~0.1 s of
+# a `gcs fly`).  compileall writes the bytecode a normal first run would have cached.
+COMPILE := $(PY) -m compileall -q core gcs fnn links sitl_plant
+
 $(CORE): pyproject.toml | $(PY)
 	$(PY) -m pip install --quiet -e .
+	$(COMPILE)
 	touch $@
 
 $(DEV): pyproject.toml | $(PY)
@@ -28,6 +34,7 @@ $(DEV): pyproject.toml | $(PY)
 	$(PY) -m pip install --quiet torch==2.13.0
 	$(PY) -m pip install --quiet -e '.[dev]'
 	$(VENV)/bin/rerun analytics disable >/dev/null  # Rerun's usage statistics off
+	$(COMPILE)
 	touch $@ $(CORE) $(BENCH)
 
 $(SYSDEPS): | $(PY)
@@ -39,6 +46,7 @@ $(SYSDEPS): | $(PY)
 
 $(BENCH): pyproject.toml | $(PY)
 	$(PY) -m pip install --quiet -e '.[bench]'
+	$(COMPILE)
 	touch $@ $(CORE)
 
 demo: $(CORE)
