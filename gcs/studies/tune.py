@@ -48,6 +48,20 @@ from fnn.tuning import (
 CONTROLLERS = ("pid-tuned", "fnn")
 
 
+def _search_grid() -> np.ndarray:
+    from fnn.pid import _W
+
+    return _W[::8]
+
+
+#: the frequency grid of the feasibility search's margins (``FnnCandidates.margin``, 3 600
+#: calls in ``restore_feasibility``): every 8th point of the constraint's 40 000-point grid
+#: (``fnn.pid._W``), 7x cheaper; the figure differs by < 1e-3 deg and the restored start of
+#: the shipped teacher is the same to the last bit (tests/test_closed_loop_training.py).  A
+#: candidate's constraint is always checked on the full grid (``build``).
+SEARCH_W = _search_grid()
+
+
 @dataclass(frozen=True)
 class Budget:
     """The optimiser's budget, the same for every controller."""
@@ -185,19 +199,22 @@ class FnnCandidates:
 
         return factory, margin, (cfg, groups)
 
-    def margin(self, u) -> float:
+    def margin(self, u, w: np.ndarray | None = None) -> float:
         """The constraint's figure from the surfaces' gains at rest (what the networks'
-        Jacobians reproduce, to ~1e-3), without fitting networks."""
+        Jacobians reproduce, to ~1e-3), without fitting networks; on the frequency grid ``w``
+        (default ``SEARCH_W``; the vehicle's on-board loops, not constrained, are skipped)."""
         from fnn.linear import fnn_loop_open_responses
         from fnn.pid import _margins
 
+        w = SEARCH_W if w is None else w
         cfg = self.par.design(u)
         gains = {n: np.array([s.kp, s.kd, s.ki]) for n, s in cfg.loops.items()}
         gains.update({f"onboard_{n}": np.array([s.kp, s.kd, s.ki])
                       for n, s in cfg.onboard_loops.items()})
-        return min_margin({str(m): {k: _margins(v).phase_margin_deg for k, v in
+        return min_margin({str(m): {k: _margins(v, w).phase_margin_deg for k, v in
                                     fnn_loop_open_responses(m, gains, cfg, self.params,
-                                                            0.040).items()}
+                                                            0.040, w=w).items()
+                                    if not k.startswith("onboard")}
                            for m in ("offboard-motors", "offboard-attitude")})
 
 
