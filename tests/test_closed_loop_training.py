@@ -298,3 +298,16 @@ def test_that_an_infeasible_start_is_restored_by_one_bandwidth_factor():
     assert v["north/east.ki"] == pytest.approx(base["north"].ki * lam**3)
     assert v["down.kp"] == pytest.approx(base["down"].kp * lam)
     assert v["north/east.kp_shape"] == 0.0 and v["north/east.out_max"] == base["north"].out_max
+
+
+def test_that_the_feasibility_searchs_coarse_grid_gives_the_constraints_margin():
+    """``restore_feasibility`` computes its margins on every 8th frequency of the constraint's
+    grid (``SEARCH_W``): within 1e-3 deg of the full grid's, start and perturbed designs."""
+    from fnn.pid import _W
+    from gcs.studies.tune import SEARCH_W, FnnCandidates
+
+    c = FnnCandidates(load_vehicle())
+    assert len(SEARCH_W) * 8 == len(_W)
+    rng = np.random.default_rng(3)
+    for u in [np.zeros(c.par.dim), *rng.standard_normal((6, c.par.dim)) * 0.5]:
+        assert c.margin(u) == pytest.approx(c.margin(u, _W), abs=1e-3)

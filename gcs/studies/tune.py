@@ -383,4 +383,48 @@ def _plot_curve(history: list[dict], path: Path, title: str) -> None:
     fig.savefig(path, dpi=110)
 
 
-__all__ = ["FULL", "QUICK", "Budget", "Harness", "rollout_cost", "tune", "write_outputs"]
+def held_out_costs(files: dict[str, Path], count: int = FULL.held_out,
+                   spec: ScenarioSpec | None = None) -> dict[str, dict]:
+    """A shipped design's cost on the held-out scenarios (``count`` drawn as ``tune`` draws
+    them: seed ``[spec.seed, 1000]``; the first ``FULL.held_out`` are ``tune``'s own): ``files``
+    maps a label to a PID gains file (``.yaml``: flown as ``pid-tuned``) or a weights file
+    (``.npz``: flown as ``fnn-static``, as the tuner flies its candidates).  Returns
+    ``{label: {"mean": cost, "costs": [...]}}``."""
+    from fnn.flight import make_fnn_controller
+    from fnn.pid import PidController, load_pid_config
+
+    spec = spec if spec is not None else load_scenario_spec()
+    held = draw_scenarios(spec, np.random.default_rng([spec.seed, 1000]), count,
+                          prefix="heldout")
+    harness = Harness(held)
+    out = {}
+    for label, path in files.items():
+        path = Path(path)
+        if path.suffix == ".npz":
+            def factory(model, nominal, mode, _p=path):
+                return make_fnn_controller(model, nominal, mode, adapt=False, weights_file=_p)
+            fly_label = "fnn-static"
+        else:
+            cfg = load_pid_config(path)
+
+            def factory(model, nominal, mode, _c=cfg):
+                return PidController.for_model(model, nominal, mode, _c)
+            fly_label = "pid-tuned"
+        costs = [harness.fly(s, factory, fly_label)[0] for s in held]
+        out[label] = {"mean": float(np.mean(costs)), "costs": costs}
+    return out
+
+
+__all__ = ["FULL", "QUICK", "Budget", "Harness", "held_out_costs", "rollout_cost", "tune",
+           "write_outputs"]
+
+if __name__ == "__main__":  # pragma: no cover - a comparison aid (docs/FNN.md)
+    import argparse
+
+    ap = argparse.ArgumentParser(description="held-out cost of shipped designs "
+                                 "(label=file.yaml|file.npz ...)")
+    ap.add_argument("designs", nargs="+")
+    ap.add_argument("--count", type=int, default=FULL.held_out)
+    a = ap.parse_args()
+    res = held_out_costs(dict(d.split("=", 1) for d in a.designs), a.count)
+    print(json.dumps(res, indent=1))
