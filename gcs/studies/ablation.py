@@ -367,6 +367,7 @@ def results_markdown(res: dict, command: str) -> str:
                     f"{_ci(mean_ci(_values(res, mode, ms, c, 'along_track_rms_m')))} | {d_at} | "
                     f"{_ci(mean_ci(_values(res, mode, ms, c, 'altitude_rms_m')))} | "
                     f"{comp}/{n} | {crash} |")
+        lines += _seed_level(res, mode, windy_m, cs)
         lines += ["", f"Per mission ({mode}), cross-track RMS mm, mean over seeds:", "",
                   "| mission | " + " | ".join(cs) + " |", "|---|" + "---|" * len(cs)]
         for m in res["missions"]:
@@ -421,6 +422,48 @@ def results_markdown(res: dict, command: str) -> str:
     for what, ok, detail in verdicts(res):
         lines.append(f"| {what} | {'yes' if ok else '**no**'} | {detail} |")
     return "\n".join(lines) + "\n"
+
+
+def seed_means(res: dict, mode: str, missions, controller: str, key: str) -> dict[int, float]:
+    """``{seed: mean of key over missions}`` for the seeds every mission was flown with (a
+    missing figure: that seed is left out)."""
+    out = {}
+    per = [res["flights"].get(mode, {}).get(m, {}).get(controller, {}) for m in missions]
+    seeds = set.intersection(*(set(p) for p in per)) if per and all(per) else set()
+    for s in sorted(seeds):
+        v = [per_m[s].get(key) for per_m in per]
+        if all(x is not None and math.isfinite(x) for x in v):
+            out[s] = float(np.mean(v))
+    return out
+
+
+def _seed_level(res: dict, mode: str, missions, cs) -> list[str]:
+    """The windy missions' mean cross-track per run seed, its mean ± 95 % CI over the seeds
+    (the run-to-run spread of the headline figure, not the missions' spread) and the ratio to
+    pid-tuned per seed."""
+    if res["seeds"] < 2:
+        return []
+    base = seed_means(res, mode, missions, BASELINE, "cross_track_rms_m")
+    lines = ["", f"Windy missions' mean cross-track RMS per run seed ({mode}, mm; CI over the "
+             f"{res['seeds']} seeds, Student t):", "",
+             "| controller | " + " | ".join(f"seed {s}" for s in range(res["seeds"]))
+             + " | mean ± CI over seeds | ratio to pid-tuned, mean ± CI over seeds |",
+             "|---|" + "---|" * (res["seeds"] + 2)]
+    for c in cs:
+        sm = seed_means(res, mode, missions, c, "cross_track_rms_m")
+        if not sm:
+            continue
+        cells = [f"{sm[s] * 1e3:.2f}" if s in sm else "—" for s in range(res["seeds"])]
+        ratio = "—" if c == BASELINE or not base else _ratio_ci(
+            [sm[s] / base[s] for s in sm if s in base])
+        lines.append(f"| {c} | " + " | ".join(cells) + f" | {_ci(mean_ci(sm.values()))} | "
+                     f"{ratio} |")
+    return lines
+
+
+def _ratio_ci(x) -> str:
+    m, h = mean_ci(x)
+    return "—" if not math.isfinite(m) else f"{m:.3f} ± {h:.3f}"
 
 
 def write_results(res: dict, path: Path, command: str) -> None:
