@@ -43,32 +43,32 @@ onboard:
 offboard_motors:
   rate_hz: 50.0
   position:
-    kp_horizontal_1_s: 0.569977175142632
-    kp_vertical_1_s: 1.2273496657254264
+    kp_horizontal_1_s: 0.6904657723708478
+    kp_vertical_1_s: 1.274203038039093
     max_horizontal_speed_mps: 18.0
     max_climb_mps: 2.0
     max_descent_mps: 1.5
   velocity:
-    kp_horizontal_1_s: 1.974489879680757
-    ki_horizontal_1_s2: 0.1387498045818907
-    kp_vertical_1_s: 3.8705124615695667
-    ki_vertical_1_s2: 1.6614243120563037
+    kp_horizontal_1_s: 2.5797934887822795
+    ki_horizontal_1_s2: 0.1282784799354544
+    kp_vertical_1_s: 4.229866010098779
+    ki_vertical_1_s2: 1.9352478426055368
     max_integral_horizontal_mps2: 3.0
     max_integral_vertical_mps2: 4.0
-    max_integrated_error_horizontal_mps: 0.11270758730053261
+    max_integrated_error_horizontal_mps: 0.11971731765189249
     max_integrated_error_vertical_mps: 0.3
     max_tilt_deg: 28.0
     drag_feedforward: 1.0
     min_thrust_fraction_of_weight: 0.2
     max_thrust_fraction_of_max: 0.9
   attitude:
-    kp_roll_pitch_1_s: 3.8120494626686616
+    kp_roll_pitch_1_s: 4.571476003401569
     kp_yaw_1_s: 1.0
     max_rate_roll_pitch_deg_s: 120.0
     max_rate_yaw_deg_s: 60.0
   rate:
-    kp_roll_pitch_1_s: 6.598053370203893
-    ki_roll_pitch_1_s2: 2.0141313268959222
+    kp_roll_pitch_1_s: 7.378397605784672
+    ki_roll_pitch_1_s2: 1.85519304517117
     kd_roll_pitch: 0.05
     kp_yaw_1_s: 3.0
     ki_yaw_1_s2: 1.0
@@ -82,19 +82,19 @@ offboard_motors:
 offboard_attitude:
   rate_hz: 50.0
   position:
-    kp_horizontal_1_s: 0.569977175142632
-    kp_vertical_1_s: 1.2273496657254264
+    kp_horizontal_1_s: 0.6904657723708478
+    kp_vertical_1_s: 1.274203038039093
     max_horizontal_speed_mps: 18.0
     max_climb_mps: 2.0
     max_descent_mps: 1.5
   velocity:
-    kp_horizontal_1_s: 1.974489879680757
-    ki_horizontal_1_s2: 0.1387498045818907
-    kp_vertical_1_s: 3.8705124615695667
-    ki_vertical_1_s2: 1.6614243120563037
+    kp_horizontal_1_s: 2.5797934887822795
+    ki_horizontal_1_s2: 0.1282784799354544
+    kp_vertical_1_s: 4.229866010098779
+    ki_vertical_1_s2: 1.9352478426055368
     max_integral_horizontal_mps2: 3.0
     max_integral_vertical_mps2: 4.0
-    max_integrated_error_horizontal_mps: 0.11270758730053261
+    max_integrated_error_horizontal_mps: 0.11971731765189249
     max_integrated_error_vertical_mps: 0.3
     max_tilt_deg: 28.0
     drag_feedforward: 1.0
