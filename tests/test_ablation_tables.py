@@ -33,3 +33,20 @@ def test_that_the_seed_level_table_gives_the_ratio_to_pid_tuned_per_seed():
     ratios = [0.010 / 0.020, 0.011 / 0.020, 0.009 / 0.0215]
     m, h = mean_ci(ratios)
     assert row.endswith(f"| {m:.3f} ± {h:.3f} |")
+
+
+def test_that_a_merged_run_keeps_integer_seeds_for_every_controller():
+    import copy
+
+    from gcs.studies.ablation import merge_results
+
+    old = _res()
+    new = copy.deepcopy(old)
+    new["controllers"] = ["fnn"]
+    for per_c in new["flights"]["offboard-motors"].values():
+        del per_c["pid-tuned"]
+    merged = merge_results(old, new)
+    for per_c in merged["flights"]["offboard-motors"].values():
+        assert all(set(v) == {0, 1, 2} for v in per_c.values())
+    md = results_markdown(merged, "gcs eval --seeds 3")
+    assert "| pid-tuned | 20.00 | 20.00 | 21.50 |" in md

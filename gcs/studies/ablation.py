@@ -197,7 +197,7 @@ def merge_results(old: dict, new: dict) -> dict:
     if (old["missions"], old["seeds"], old["modes"]) != (new["missions"], new["seeds"],
                                                           new["modes"]):
         raise ValueError("--merge: the missions, seeds and modes differ from the saved run")
-    out = json.loads(json.dumps(old))
+    out = _int_keys(json.loads(json.dumps(old)))  # the copy's seeds stay ints, as new's
     for mode, per_m in new["flights"].items():
         for m, per_c in per_m.items():
             out["flights"].setdefault(mode, {}).setdefault(m, {}).update(per_c)
