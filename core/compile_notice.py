@@ -8,7 +8,7 @@ a while, which looked like a hang.  :func:`install` registers a listener on numb
 and says once per group and process what it is doing, how long it takes, and that it will not
 happen again::
 
-    compiling the plant kernels (first run, ~10-35 s; cached for the next runs)...
+    compiling the plant kernels (first run, ~15-45 s; cached for the next runs)...
 
 The ranges are measured on the project's 2-core machine, idle (load ~1.5) to shared (load ~5):
 ``NUMBA_CACHE_DIR=$(mktemp -d) gcs fly thesis-no-wind --no-zenoh`` compiles the plant kernels,
@@ -30,7 +30,7 @@ log = logging.getLogger(__name__)
 #: top-level package of a kernel -> (what to call the group, measured cold compile: fastest and
 #: slowest seconds)
 GROUPS: dict[str, tuple[str, float, float]] = {
-    "sitl_plant": ("the plant kernels", 10.0, 35.0),
+    "sitl_plant": ("the plant kernels", 15.0, 45.0),
     "fnn": ("the controller kernels", 5.0, 20.0),
 }
 
