@@ -110,7 +110,8 @@ class DirectionEmulator:
         idx = self.sent
         self.sent += 1
         self.bytes_sent += len(frame)
-        self._last_now_s = max(self._last_now_s, now_s)
+        if now_s > self._last_now_s:  # max(last, now), without its call
+            self._last_now_s = now_s
 
         if p.bandwidth_bps is not None:
             self._purge_tx(now_s)
@@ -171,9 +172,12 @@ class DirectionEmulator:
     # ---- output ----------------------------------------------------------------------------
     def pop_due(self, now_s: float) -> list[bytes]:
         """Frames due at or before ``now_s``, in delivery order."""
-        self._last_now_s = max(self._last_now_s, now_s)
-        out: list[bytes] = []
+        if now_s > self._last_now_s:  # max(last, now), without its call
+            self._last_now_s = now_s
         heap = self._heap
+        if not heap or not heap[0][0] <= now_s:  # nothing due: most calls
+            return []
+        out: list[bytes] = []
         while heap and heap[0][0] <= now_s:
             _, _, idx, t_sub, frame = heapq.heappop(heap)
             if idx < self._max_delivered_idx:

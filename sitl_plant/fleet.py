@@ -52,6 +52,7 @@ class Fleet:
         self._w = np.zeros((n, 3))
         self._p = np.zeros((n, first.packed_params.shape[0]))
         self._by_sysid = dict(zip(sysids, self.vehicles, strict=True))
+        self._first = first
         self._ticks = 0
 
     def __len__(self) -> int:
@@ -72,11 +73,13 @@ class Fleet:
 
     @property
     def next_tick_end_s(self) -> float:
-        return self.vehicles[0].next_tick_end_s
+        v = self._first  # Vehicle.next_tick_end_s, read at every event of a flight
+        return (v._ticks + 1) * v.tick_s
 
     def step_until(self, t_s: float) -> None:
         """Run whole on-board ticks (all vehicles) while they end at or before ``t_s``."""
-        while self.next_tick_end_s <= t_s + 1e-9:
+        v, limit = self._first, t_s + 1e-9  # Vehicle.next_tick_end_s <= limit, inlined
+        while (v._ticks + 1) * v.tick_s <= limit:
             self._tick()
 
     def advance(self, dt_s: float) -> None:

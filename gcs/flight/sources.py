@@ -183,6 +183,9 @@ class EmbeddedWorld:
             self.links.append(seeded_link(profile, opts.seed, sysid))
         self.fleet = Fleet(vehicles)
         self.vehicles = self.fleet.vehicles
+        self._wires = [(v.outgoing, v.handle_frame, link.uplink.pop_due, link.downlink.submit,
+                        link.downlink.pop_due)
+                       for v, link in zip(self.vehicles, self.links, strict=True)]
         self.description = {"plant": str(opts.plant), "link_profile": profile.name}
         self.uplink_delay_s = profile.uplink.latency_ms / 1000.0
         self._epoch_s = (LOCKSTEP_EPOCH_S if not clock.is_realtime
@@ -199,7 +202,9 @@ class EmbeddedWorld:
         return self._epoch_s + self.clock.now()
 
     def wait(self, next_tick_s: float) -> float:
-        nxt = min(self.fleet.next_tick_end_s, next_tick_s)  # the end of the next on-board tick
+        nxt = self.fleet.next_tick_end_s  # the end of the next on-board tick
+        if next_tick_s < nxt:  # min(tick end, next_tick_s), without its call
+            nxt = next_tick_s
         for link in self.links:
             due = link.next_due_s()
             if due is not None and due < nxt:
@@ -208,16 +213,20 @@ class EmbeddedWorld:
         return nxt
 
     def exchange(self, t_s: float) -> list[list[bytes]]:
+        # called at every event of a flight (~17 000 in a 20 s one): the bound methods of the
+        # vehicles and their links are looked up once (_wires)
         self.fleet.step_until(t_s)
         out = []
-        for v, link in zip(self.vehicles, self.links, strict=True):
-            for f in v.outgoing():
-                link.downlink.submit(f, t_s)
-            for f in link.uplink.pop_due(t_s):
-                v.handle_frame(f)
-            for f in v.outgoing():  # immediate replies (acks, param values)
-                link.downlink.submit(f, t_s)
-            out.append(link.downlink.pop_due(t_s))
+        for outgoing, handle_frame, up_pop_due, down_submit, down_pop_due in self._wires:
+            for f in outgoing():
+                down_submit(f, t_s)
+            inbound = up_pop_due(t_s)
+            if inbound:  # no frame handled: no immediate reply either
+                for f in inbound:
+                    handle_frame(f)
+                for f in outgoing():  # immediate replies (acks, param values)
+                    down_submit(f, t_s)
+            out.append(down_pop_due(t_s))
         return out
 
     def send(self, index: int, frames: Sequence[bytes], t_s: float) -> None:
