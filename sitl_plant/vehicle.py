@@ -294,6 +294,10 @@ class Vehicle:
         #: SYS_STATUS sensor bits reported unhealthy (set by a state fault until re-armed)
         self.unhealthy_sensors = 0
         self.volts = np.zeros(4)
+        #: the last MotorTarget volts array, its vmax and its clipped volts (_motor_command)
+        self._motor_src: object = None
+        self._motor_vmax = math.nan
+        self._motor_out = self.volts
         self._packed_plant: Plant | None = None
         self._packed = np.zeros(0)
         sl = self.model.layout.slices
@@ -664,9 +668,16 @@ class Vehicle:
             return np.zeros(4)
         target = self.commander.active_target(t)
         if isinstance(target, MotorTarget):
+            # a setpoint is held over several ticks: its clipped volts are computed once per
+            # (setpoint, vmax); the array is never written in place (the fleet copies it)
+            src = target.volts
+            if src is self._motor_src and vmax == self._motor_vmax:
+                return self._motor_out
             # min(max(...)) is np.clip's result, -0.0 and NaN included, without its call
-            return np.array([min(max(v, 0.0), vmax)
-                             for v in np.asarray(target.volts, dtype=float).tolist()])
+            out = np.array([min(max(v, 0.0), vmax)
+                            for v in np.asarray(src, dtype=float).tolist()])
+            self._motor_src, self._motor_vmax, self._motor_out = src, vmax, out
+            return out
         if target is None or self.controller is None:
             if self.commander.failsafe or self.commander.mode is FlightMode.AUTO_LAND:
                 # no on-board controller: level, slightly below hover thrust
