@@ -53,6 +53,8 @@ class Fleet:
         self._p = np.zeros((n, first.packed_params.shape[0]))
         self._by_sysid = dict(zip(sysids, self.vehicles, strict=True))
         self._first = first
+        #: the packed parameter arrays copied into ``_p`` (the rows are refreshed on a change)
+        self._packed: list[np.ndarray | None] = [None] * n
         self._ticks = 0
 
     def __len__(self) -> int:
@@ -87,12 +89,16 @@ class Fleet:
 
     def _tick(self) -> None:
         x, u, w, p = self._x, self._u, self._w, self._p
+        packed = self._packed
         for i, v in enumerate(self.vehicles):
             volts, wind = v.before_physics()
             u[i] = volts
             w[i] = wind
             x[i] = v.plant.x  # a VEH_* parameter set may have rebuilt the plant
-            p[i] = v.packed_params
+            row = v.packed_params
+            if row is not packed[i]:  # rebuilt with the plant (never written in place)
+                p[i] = row
+                packed[i] = row
         kernels.step_batch(x, u, w, p, self.physics_dt_s, self.substeps, self._is_full)
         dt = self.substeps * self.physics_dt_s
         for i, v in enumerate(self.vehicles):
