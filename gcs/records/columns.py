@@ -90,6 +90,12 @@ class FlightRecorder:
         self._file: Any = None
         self._csv_writer: Any = None
         self.closed = False
+        if self.out_dir is not None:
+            # pyarrow (~50 ms to import) in the set-up, not in the flight: at the first flush
+            # of a real-time flight it stalled the loop, and a lockstep flight's close (its
+            # whole CSV and Parquet) runs inside the loop's timed window
+            import pyarrow.csv
+            import pyarrow.parquet  # noqa: F401
 
     @property
     def csv_path(self) -> Path | None:
