@@ -114,13 +114,23 @@ class DirectionEmulator:
             self._last_now_s = now_s
 
         if p.bandwidth_bps is not None:
-            self._purge_tx(now_s)
-            if p.queue_frames is not None and len(self._tx_ends) >= p.queue_frames:
+            # _purge_tx, Channel.reserve and DirectionProfile.serialization_s inlined (a
+            # submit per frame); max(a, b) spelled as b if b > a else a, the same float
+            tx_ends = self._tx_ends
+            while tx_ends and tx_ends[0] <= now_s:
+                tx_ends.popleft()
+            if p.queue_frames is not None and len(tx_ends) >= p.queue_frames:
                 self.dropped_queue += 1
                 return
-            tx_end = self._channel.reserve(now_s, p.serialization_s(len(frame)))
-            self._tx_ends.append(tx_end)
-            self.queued_peak = max(self.queued_peak, len(self._tx_ends))
+            channel = self._channel
+            busy = channel.busy_until_s
+            tx_end = ((busy if busy > now_s else now_s)
+                      + (len(frame) + p.frame_overhead_bytes) * p.bits_per_byte
+                      / p.bandwidth_bps)
+            channel.busy_until_s = tx_end
+            tx_ends.append(tx_end)
+            if len(tx_ends) > self.queued_peak:
+                self.queued_peak = len(tx_ends)
         else:
             tx_end = now_s
 
@@ -130,8 +140,8 @@ class DirectionEmulator:
         held = p.reorder > 0.0 and rng.random() < p.reorder
         if held:
             due += self._reorder_delay_s
-        else:
-            due = max(due, self._fifo_floor_s)
+        elif self._fifo_floor_s > due:  # max(due, floor)
+            due = self._fifo_floor_s
 
         for outage in p.outages:
             if now_s < outage.end_s and due >= outage.start_s:
