@@ -57,7 +57,8 @@ class TlogWriter:
         t = now if timestamp_s is None else timestamp_s
         self._file.write(_TIMESTAMP.pack(int(round(t * 1e6))) + bytes(frame))
         self.records += 1
-        self.flush_if_due(now)
+        if now - self._last_flush_s >= self._flush_interval_s:  # flush_if_due, inlined
+            self.flush(now)
 
     def flush_if_due(self, now_s: float | None = None) -> None:
         """Flush when ``flush_interval_s`` has passed since the last flush."""

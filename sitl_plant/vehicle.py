@@ -626,18 +626,18 @@ class Vehicle:
         """Second half of a tick, once ``self.plant`` holds the state at the tick's end."""
         self._ticks += 1
         if self._compiled:
+            t = self._ticks * self.tick_s  # self.t_s, read once
             volts = self.volts
             if volts.dtype != np.float64:
                 self.volts = volts.astype(np.float64)
-            code, truth = self.sensors.run(self.plant.x, self.volts, self.t_s,
-                                           tick_kernel.MODE_TICK)
+            code, truth = self.sensors.run(self.plant.x, self.volts, t, tick_kernel.MODE_TICK)
             if code:
                 self._state_fault(tick_kernel.GUARD_REASONS[code])
-                _, truth = self.sensors.run(self.plant.x, self.volts, self.t_s,
+                _, truth = self.sensors.run(self.plant.x, self.volts, t,
                                             tick_kernel.MODE_NO_GUARD)
             self._truth = truth
-            self.gps_telemetry.sample(self.t_s, truth)
-            self.telemetry.tick(self.t_s)
+            self.gps_telemetry.sample(t, truth)
+            self.telemetry.tick(t)
             return
         why = guard.check(self.plant.x, self.model.layout.slices,
                           self.plant.params.max_motor_speed_rad_s)

@@ -164,9 +164,11 @@ def run_loop(source: FrameSource, crafts: Sequence[Craft], opts: FlyOptions) -> 
         # collector's way while flying: a full collection took ~80 ms per flight; unfrozen
         # after the flight, so an in-process caller's garbage is collected as before
         gc.freeze()
-        while flying and t < stop_at + 1e-9:
-            t = source.wait(next_tick)
-            inbound = source.exchange(t)
+        stop_s = stop_at + 1e-9
+        wait, exchange = source.wait, source.exchange  # looked up once, not per event
+        while flying and t < stop_s:
+            t = wait(next_tick)
+            inbound = exchange(t)
             for c in flying:
                 frames = inbound[c.index]
                 if frames:
