@@ -415,6 +415,11 @@ class MavlinkCodec:
     def pack(self, name: str, **fields) -> bytes:
         """``encode(build(name, **fields))``, the same bytes, through the fast path when the
         message has one (see the module docstring)."""
+        return self.pack_fields(name, fields)
+
+    def pack_fields(self, name: str, fields: dict) -> bytes:
+        """``pack(name, **fields)`` of a field dict the caller already has (a relay of
+        ``**fields``: one dict fewer per message).  ``fields`` is not kept or changed."""
         lay = None if self.signing_key is not None else wire_layout(name)
         if lay is None or not fields.keys() <= lay.names:
             return self.encode(self.build(name, **fields))

@@ -156,3 +156,16 @@ def test_that_hostile_datagrams_count_the_same_on_both_paths():
         for ma, mb in zip(a, b, strict=True):
             _same_message(ma, mb)
     assert fast.counters == slow.counters
+
+
+def test_that_pack_fields_is_pack_of_the_same_dict_and_leaves_it_alone():
+    a, b = mv.MavlinkCodec(1, 1), mv.MavlinkCodec(1, 1)
+    fields = {"time_boot_ms": 7, "roll": 0.1, "pitch": -0.2, "yaw": 3.0, "rollspeed": 0.0,
+              "pitchspeed": -0.0, "yawspeed": 1e-9}
+    before = dict(fields)
+    for _ in range(3):
+        assert a.pack_fields("ATTITUDE", fields) == b.pack("ATTITUDE", **fields)
+    assert fields == before
+    # the pymavlink path (a char-array message) through pack_fields too
+    st = {"severity": 2, "text": b"hello", "id": 0, "chunk_seq": 0}
+    assert a.pack_fields("STATUSTEXT", st) == b.pack("STATUSTEXT", **st)

@@ -178,7 +178,7 @@ class GroundStation:
             self._on_phase(phase, now_s)
 
     def _send(self, out: list[bytes], name: str, now_s: float, **fields) -> None:
-        frame = self.codec.pack(name, **fields)
+        frame = self.codec.pack_fields(name, fields)
         out.append(frame)
         if self._on_frame_out is not None:
             self._on_frame_out(frame, now_s)

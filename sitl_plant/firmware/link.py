@@ -127,7 +127,7 @@ class Link:
     def emit(self, name: str, **fields) -> None:
         """Queue one message; a message that cannot be encoded is counted, never raised."""
         try:
-            self._out.append(self.codec.pack(name, **fields))
+            self._out.append(self.codec.pack_fields(name, fields))
         except Exception:
             self.codec.counters["encode_errors"] += 1
             log.debug("could not encode %s", name, exc_info=True)
