@@ -136,15 +136,17 @@ class TelemetryServer:
         if t + 1e-9 < self._earliest_due:  # no stream is due: most ticks
             return
         next_due = self._next_due
+        earliest = math.inf  # the streams' earliest due time, taken in the same pass
         for stream, msg, rate in self._stream_rates:
             due = next_due.get(stream, t)
             if t + 1e-9 >= due:
                 self.emit_stream(msg, t)
                 period = max(1.0 / rate, self.tick_s)
                 nxt = due + period
-                next_due[stream] = nxt if nxt > t else t + period
-        self._earliest_due = min((next_due.get(s, -math.inf) for s, _, _ in self._stream_rates),
-                                 default=math.inf)
+                due = next_due[stream] = nxt if nxt > t else t + period
+            if due < earliest:
+                earliest = due
+        self._earliest_due = earliest
 
     def update_stream_rates(self) -> None:
         get = self.params.get
