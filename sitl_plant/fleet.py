@@ -55,6 +55,8 @@ class Fleet:
         self._first = first
         #: the packed parameter arrays copied into ``_p`` (the rows are refreshed on a change)
         self._packed: list[np.ndarray | None] = [None] * n
+        #: the volts arrays copied into ``_u`` (the same array again: the row already holds it)
+        self._volts: list[np.ndarray | None] = [None] * n
         self._ticks = 0
 
     def __len__(self) -> int:
@@ -89,10 +91,12 @@ class Fleet:
 
     def _tick(self) -> None:
         x, u, w, p = self._x, self._u, self._w, self._p
-        packed = self._packed
+        packed, held = self._packed, self._volts
         for i, v in enumerate(self.vehicles):
             volts, wind = v.before_physics()
-            u[i] = volts
+            if volts is not held[i]:  # a held motor setpoint is the same array (never written)
+                u[i] = volts
+                held[i] = volts
             w[i] = wind
             x[i] = v.plant.x  # a VEH_* parameter set may have rebuilt the plant
             row = v.packed_params
