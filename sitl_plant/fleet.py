@@ -52,6 +52,11 @@ class Fleet:
         self._w = np.zeros((n, 3))
         self._p = np.zeros((n, first.packed_params.shape[0]))
         self._by_sysid = dict(zip(sysids, self.vehicles, strict=True))
+        self._first = first
+        #: the packed parameter arrays copied into ``_p`` (the rows are refreshed on a change)
+        self._packed: list[np.ndarray | None] = [None] * n
+        #: the volts arrays copied into ``_u`` (the same array again: the row already holds it)
+        self._volts: list[np.ndarray | None] = [None] * n
         self._ticks = 0
 
     def __len__(self) -> int:
@@ -72,11 +77,13 @@ class Fleet:
 
     @property
     def next_tick_end_s(self) -> float:
-        return self.vehicles[0].next_tick_end_s
+        v = self._first  # Vehicle.next_tick_end_s, read at every event of a flight
+        return (v._ticks + 1) * v.tick_s
 
     def step_until(self, t_s: float) -> None:
         """Run whole on-board ticks (all vehicles) while they end at or before ``t_s``."""
-        while self.next_tick_end_s <= t_s + 1e-9:
+        v, limit = self._first, t_s + 1e-9  # Vehicle.next_tick_end_s <= limit, inlined
+        while (v._ticks + 1) * v.tick_s <= limit:
             self._tick()
 
     def advance(self, dt_s: float) -> None:
@@ -84,12 +91,18 @@ class Fleet:
 
     def _tick(self) -> None:
         x, u, w, p = self._x, self._u, self._w, self._p
+        packed, held = self._packed, self._volts
         for i, v in enumerate(self.vehicles):
             volts, wind = v.before_physics()
-            u[i] = volts
+            if volts is not held[i]:  # a held motor setpoint is the same array (never written)
+                u[i] = volts
+                held[i] = volts
             w[i] = wind
             x[i] = v.plant.x  # a VEH_* parameter set may have rebuilt the plant
-            p[i] = v.packed_params
+            row = v.packed_params
+            if row is not packed[i]:  # rebuilt with the plant (never written in place)
+                p[i] = row
+                packed[i] = row
         kernels.step_batch(x, u, w, p, self.physics_dt_s, self.substeps, self._is_full)
         dt = self.substeps * self.physics_dt_s
         for i, v in enumerate(self.vehicles):
