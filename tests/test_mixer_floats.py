@@ -31,8 +31,9 @@ def allocate_ref(mixer: Mixer, thrust_n, torque):
     tx, ty, tz = (float(v) for v in torque)
     two_l = 2.0 * mixer.params.arm_length_m
     yaw_gain = 4.0 * mixer.yaw_sign * mixer.yaw_coefficient_m
-    rp = _ROLL * (tx / two_l) + _PITCH * (ty / two_l)
-    return thrust_n / 4.0 + rp + _YAW * (tz / yaw_gain)
+    with np.errstate(invalid="ignore"):  # the random torques include infinities on purpose
+        rp = _ROLL * (tx / two_l) + _PITCH * (ty / two_l)
+        return thrust_n / 4.0 + rp + _YAW * (tz / yaw_gain)
 
 
 def rotor_thrusts_ref(mixer: Mixer, thrust_n, torque):
