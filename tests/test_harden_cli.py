@@ -235,7 +235,9 @@ def test_row17_killing_a_sweeps_parent_ends_its_workers(tmp_path):
     mission = tmp_path / "micro.yaml"
     mission.write_text(MICRO)
     spec = tmp_path / "s.yaml"
-    spec.write_text(f"name: t17\nmissions: [{mission}]\nseeds: {{start: 0, stop: 5, num: 6}}\n")
+    # 80 flights: the sweep must still be running when it is killed (6 micro flights ended
+    # before the workers were counted once the loop got faster)
+    spec.write_text(f"name: t17\nmissions: [{mission}]\nseeds: {{start: 0, stop: 79, num: 80}}\n")
     proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "sweep", str(spec), "--out",
                              str(tmp_path / "out"), "--workers", "2"], cwd=REPO,
                             env=dict(os.environ, PYTHONPATH=str(REPO)),
@@ -250,6 +252,7 @@ def test_row17_killing_a_sweeps_parent_ends_its_workers(tmp_path):
         time.sleep(0.2)
     time.sleep(1.0)
     children = parent.children(recursive=True)
+    assert proc.poll() is None, "the sweep ended before it could be killed"
     proc.kill()  # only the parent
     proc.wait(10)
     assert len(children) >= 3, children
