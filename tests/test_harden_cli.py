@@ -179,11 +179,12 @@ def test_row5_gcs_sitl_udpout_listens_only_to_its_target(tmp_path):
     unsigned ARM to the vehicle's port does not arm it; the target's does."""
     gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     gcs.bind(("127.0.0.1", 0))
-    gcs.settimeout(5.0)
+    gcs.settimeout(30.0)  # the first datagram waits for the process's start (slow under load)
     port = gcs.getsockname()[1]
     env = dict(os.environ, PYTHONPATH=str(REPO))
+    # --duration: an upper bound only (the test ends it); 8 s could run out under load
     proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "sitl", "--mavlink",
-                             f"udpout:127.0.0.1:{port}", "--duration", "8"], env=env,
+                             f"udpout:127.0.0.1:{port}", "--duration", "60"], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     mav = ref.MAVLink(_Sink(), srcSystem=255, srcComponent=190)
     rx = ref.MAVLink(_Sink(), srcSystem=255, srcComponent=190)
@@ -195,9 +196,9 @@ def test_row5_gcs_sitl_udpout_listens_only_to_its_target(tmp_path):
 
     def armed_after(sender: socket.socket, to) -> bool:
         sender.sendto(arm, to)
-        deadline = time.monotonic() + 2.5
+        deadline = time.monotonic() + 4.0  # >= 3 heartbeats at 1 Hz; armed ends it early
         state = None
-        while time.monotonic() < deadline:
+        while time.monotonic() < deadline and not state:
             data, _ = gcs.recvfrom(65535)
             for m in rx.parse_buffer(data) or []:
                 if m.get_type() == "HEARTBEAT":
