@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs.studies.eval_fnn import APPENDIX_E, CHAPTER_8
+from gcs.studies.eval_fnn import APPENDIX_E, CHAPTER_8, replace_section
 
 CONTROLLERS = ("pid", "pid-tuned", "teacher", "fnn-static", "fnn", "fnn-cl-static", "fnn-cl")
 #: the closed-loop-trained networks (``gcs train``), flown from their weights file: not the
@@ -468,16 +468,8 @@ def _ratio_ci(x) -> str:
 
 def write_results(res: dict, path: Path, command: str) -> None:
     """Replace (or insert at the top) the ablation section of ``path``, keeping the others."""
-    section = results_markdown(res, command)
     text = path.read_text() if path.is_file() else "# Results\n\n"
-    if HEAD in text:
-        before, rest = text.split(HEAD, 1)
-        nxt = rest.find("\n## ")
-        after = rest[nxt + 1:] if nxt >= 0 else ""
-        text = before + section + ("\n" + after if after else "")
-    else:
-        head, sep, rest = text.partition("\n## ")
-        text = head.rstrip("\n") + "\n\n" + section + ("\n## " + rest if sep else "")
+    text = replace_section(text, HEAD, results_markdown(res, command), new_at_top=True)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text)
     path.with_suffix(".ablation.json").write_text(json.dumps(res, indent=1, default=str))

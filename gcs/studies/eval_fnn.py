@@ -183,17 +183,25 @@ def results_markdown(results: dict, command: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_results(results: dict, path: Path, command: str) -> None:
-    """Replace (or append) the FNN section of ``path``, keeping other sections."""
-    section = results_markdown(results, command)
-    head = "## Fuzzy-neural controller (FNN) vs PID"
-    text = path.read_text() if path.is_file() else "# Results\n\n"
+def replace_section(text: str, head: str, section: str, *, new_at_top: bool = False) -> str:
+    """``text`` (a Markdown document) with its ``head`` section (up to the next ``## ``)
+    replaced by ``section``; a document without one gets it after the title
+    (``new_at_top``) or at the end."""
     if head in text:
         before, rest = text.split(head, 1)
         nxt = rest.find("\n## ")
         after = rest[nxt + 1:] if nxt >= 0 else ""
-        text = before + section + ("\n" + after if after else "")
-    else:
-        text = text.rstrip("\n") + "\n\n" + section
+        return before + section + ("\n" + after if after else "")
+    if new_at_top:
+        title, sep, rest = text.partition("\n## ")
+        return title.rstrip("\n") + "\n\n" + section + ("\n## " + rest if sep else "")
+    return text.rstrip("\n") + "\n\n" + section
+
+
+def write_results(results: dict, path: Path, command: str) -> None:
+    """Replace (or append) the FNN section of ``path``, keeping other sections."""
+    text = path.read_text() if path.is_file() else "# Results\n\n"
+    text = replace_section(text, "## Fuzzy-neural controller (FNN) vs PID",
+                           results_markdown(results, command))
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text)
