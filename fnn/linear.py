@@ -120,6 +120,47 @@ def fnn_loop_open_responses(mode: str, gains: Mapping[str, np.ndarray], config: 
     return out
 
 
+def fnn_actuator_open_responses(mode: str, gains: Mapping[str, np.ndarray],
+                                config: HierarchyConfig, params: VehicleParams,
+                                delay_s: float = 0.0, motor_lag: bool = True, w: np.ndarray = _W
+                                ) -> dict[str, np.ndarray]:
+    """``{"link_lateral", "link_vertical"}``: the hierarchy broken at the link's input with
+    every other loop closed -- the break points the margin constraint shares with the PID
+    cascade (``fnn.pid.ACTUATOR_LOOPS``, ``fnn.pid.actuator_open_responses``), on the model of
+    ``fnn_loop_open_responses`` (no forward prediction).
+
+    offboard-motors, lateral (torque demand u, attitude theta = lag delay u / s^2, x = g theta
+    / s^2; the attitude network's ė is -body rate, the north network's e, ė the position and
+    velocity errors: ``P = k_p + k_d s + k_i / s`` on -x)::
+
+        L = [(k_pa + k_ia / s) (1 + P / s^2) + k_da s] lag delay / s^2
+
+    offboard-attitude, lateral (the attitude set-point, the on-board attitude loop closed):
+    the north network's loop itself, ``P T_att delay / s^2``.  Vertical (the collective,
+    throttle ``C_t`` on the up-velocity error, the down network ``P_d`` on the altitude error):
+    ``L = C_t (1 + P_d / s) lag delay / s``.
+    """
+    resp = fnn_loop_open_responses(mode, gains, config, params, delay_s, motor_lag, w)
+    s = 1j * w
+    tau = config.motor_tau_c_s if mode == ControlMode.OFFBOARD_MOTORS \
+        else config.onboard_config().motor_tau_c_s
+    lag = 1.0 / (tau * s + 1.0) if motor_lag else np.ones_like(s)
+    d_ground = np.exp(-s * (delay_s + 0.5 / config.rate_hz))
+    kp, kd, ki = gains["north"]
+    p_h = kp + kd * s + ki / s
+    if mode == ControlMode.OFFBOARD_MOTORS:
+        kpa, kda, kia = gains["roll"]
+        lateral = ((kpa + kia / s) * (1.0 + p_h / s**2) + kda * s) * lag * d_ground / s**2
+        d_vert = d_ground
+    else:
+        lateral = resp["position_horizontal"]
+        d_vert = d_ground * np.exp(-s * 0.5 / config.onboard_rate_hz)
+    kpd, kdd, kid = gains["down"]
+    vertical = _pid(gains["throttle"], s, config.rate_derivative_filter_s) \
+        * (1.0 + (kpd + kdd * s + kid / s) / s) * lag * d_vert / s
+    return {"link_lateral": lateral, "link_vertical": vertical}
+
+
 def margins_report(weights_file=None) -> str:
     """A text table of every loop's margins in both modes at zero link delay."""
     from core.vehicle import load_vehicle
@@ -141,7 +182,8 @@ def margins_report(weights_file=None) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["fnn_loop_open_responses", "hierarchy_gains", "margins_report", "network_gains"]
+__all__ = ["fnn_actuator_open_responses", "fnn_loop_open_responses", "hierarchy_gains",
+           "margins_report", "network_gains"]
 
 if __name__ == "__main__":  # pragma: no cover - a design aid
     print(margins_report())

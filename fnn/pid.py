@@ -652,6 +652,15 @@ def _margins(open_loop: np.ndarray, w: np.ndarray = _W) -> LoopMargins:
     wc = float(np.exp(np.log(w[i]) + f * (np.log(w[i + 1]) - np.log(w[i]))))
     ph = float(phase[i] + f * (phase[i + 1] - phase[i]))
     pm = math.degrees(ph) + 180.0
+    # the distance to the nearest -180 deg + k 360 line: a loop with several integrators (an
+    # actuator break point with every loop closed, ``actuator_open_responses``) can cross over
+    # one turn above the low-frequency branch that the line above is referred to (only ever
+    # moved down: a margin below -180 deg stays the unstable figure it is)
+    turns = math.floor((pm + 180.0) / 360.0)
+    if turns > 0:
+        pm -= 360.0 * turns
+        phase = phase - 2 * np.pi * turns
+        ph -= 2 * np.pi * turns
     gm = float("inf")
     cross = np.nonzero((phase[:-1] > -np.pi) & (phase[1:] <= -np.pi) & (w[:-1] >= wc))[0]
     if cross.size:
@@ -732,6 +741,64 @@ def loop_open_responses(gains: CascadeGains, params: VehicleParams, delay_s: flo
     result.update(velocity_horizontal=l_vh, velocity_vertical=l_vv,
                   position_horizontal=l_ph, position_vertical=l_pv)
     return result
+
+
+#: the break points the margin constraint of every tuned controller shares (``gcs train``):
+#: the loop broken at the link's input -- the torque (roll/pitch) and collective commands in
+#: offboard-motors, the attitude set-point and collective in offboard-attitude -- with every
+#: other loop closed.  Each controller family's own loops (``loop_open_responses``,
+#: ``fnn.linear.fnn_loop_open_responses``) are broken at its own inner points, which differ
+#: between a P-attitude/PI-rate cascade and the hierarchy's PID-on-attitude: the cascade's
+#: "attitude" margin is taken at the rate command with the rate loop closed, the hierarchy's
+#: at the torque.  The link break points are where both are the same physical signal.
+ACTUATOR_LOOPS = ("link_lateral", "link_vertical")
+
+
+def actuator_open_responses(gains: CascadeGains, params: VehicleParams, delay_s: float = 0.0,
+                            motor_lag: bool = True, inner: CascadeGains | None = None,
+                            w: np.ndarray = _W) -> dict[str, np.ndarray]:
+    """``{"link_lateral", "link_vertical"}``: the cascade broken at the link's input with every
+    other loop closed (loop-at-a-time at the actuator), on the linear model of
+    ``loop_open_responses``.
+
+    offboard-motors, lateral (torque demand u as angular acceleration, attitude theta = lag
+    delay u / s^2, position x = g theta / s^2; the rate stage's derivative on the
+    measurement)::
+
+        u = C_r (k_a (theta_ref - theta) - s theta) - D s theta,
+        theta_ref = a / g = -C_v (k_pp + s) x / g = -C_v (k_pp + s) theta / s^2
+        L = [C_r k_a (1 + C_v (k_pp + s) / s^2) + (C_r + D) s] lag delay / s^2
+
+    offboard-attitude, lateral (broken at the attitude set-point, the vehicle's attitude loop
+    closed, ``T_att`` from its reference): ``L = C_v (k_pp + s) T_att delay / s^2``.
+    Vertical (both; collective as upward acceleration, ``v_z = lag delay u / s``):
+    ``L = C_vv (1 + k_pv / s) lag delay / s``.  For a cascade, ``1 + L`` at the actuator is the
+    product of the stages' return differences (each broken at its own input, inner loops
+    closed, outer open): tests/test_margins_common.py checks these formulas against that.
+    """
+    s = 1j * w
+    d_outer = np.exp(-s * (delay_s + 0.5 / gains.rate_hz))
+    vg, pg = gains.velocity, gains.position
+    c_v = vg.kp_horizontal_1_s + vg.ki_horizontal_1_s2 / s
+    c_vv = vg.kp_vertical_1_s + vg.ki_vertical_1_s2 / s
+    if inner is None:
+        lag = _thrust_lag(s, gains, params, motor_lag)
+        rg, ag = gains.rate, gains.attitude
+        wf = 2 * np.pi * rg.derivative_cutoff_hz
+        c_r = rg.kp_roll_pitch_1_s + rg.ki_roll_pitch_1_s2 / s
+        dterm = rg.kd_roll_pitch * s / (s / wf + 1.0)
+        ka = ag.kp_roll_pitch_1_s
+        lateral = (c_r * ka * (1.0 + c_v * (pg.kp_horizontal_1_s + s) / s**2)
+                   + (c_r + dterm) * s) * lag * d_outer / s**2
+        vertical = c_vv * (1.0 + pg.kp_vertical_1_s / s) * lag * d_outer / s
+    else:
+        d_in = np.exp(-s * 0.5 / inner.rate_hz)
+        loops = _inner_closed_loops(s, inner, params, d_in, motor_lag)
+        lateral = c_v * (pg.kp_horizontal_1_s + s) * loops["t_attitude_roll_pitch"] \
+            * d_outer / s**2
+        vertical = c_vv * (1.0 + pg.kp_vertical_1_s / s) * loops["thrust_lag"] * d_in \
+            * d_outer / s
+    return {"link_lateral": lateral, "link_vertical": vertical}
 
 
 def loop_margins(gains: CascadeGains, params: VehicleParams, delay_s: float = 0.0,

@@ -134,16 +134,20 @@ class PidParametrisation(Parametrisation):
 
 def pid_margins(config, params: VehicleParams,
                 delay_s: float = NOMINAL_ROUND_TRIP_S) -> dict[str, dict[str, float]]:
-    """``{mode: {loop: phase margin deg}}`` of a PID design (``fnn.pid.loop_margins``)."""
-    from fnn.pid import loop_margins
+    """``{mode: {loop: phase margin deg}}`` of a PID design: its own loops
+    (``fnn.pid.loop_margins``) and the link break points every tuned controller shares
+    (``fnn.pid.actuator_open_responses``)."""
+    from fnn.pid import _margins, actuator_open_responses, loop_margins
 
     out = {}
-    for mode, m in ((ControlMode.OFFBOARD_MOTORS,
-                     loop_margins(config.offboard_motors, params, delay_s)),
-                    (ControlMode.OFFBOARD_ATTITUDE,
-                     loop_margins(config.offboard_attitude, params, delay_s,
-                                  inner=config.onboard))):
+    for mode, gains, inner in ((ControlMode.OFFBOARD_MOTORS, config.offboard_motors, None),
+                               (ControlMode.OFFBOARD_ATTITUDE, config.offboard_attitude,
+                                config.onboard)):
+        m = loop_margins(gains, params, delay_s, inner=inner)
         out[str(mode)] = {k: v.phase_margin_deg for k, v in m.items()}
+        out[str(mode)].update({k: _margins(v).phase_margin_deg for k, v in
+                               actuator_open_responses(gains, params, delay_s,
+                                                       inner=inner).items()})
     return out
 
 
@@ -283,17 +287,31 @@ def fit_networks(cfg: HierarchyConfig, fitter: NetworkFitter,
 def fnn_margins(groups: dict[str, AnfisGroup], cfg: HierarchyConfig, params: VehicleParams,
                 delay_s: float = NOMINAL_ROUND_TRIP_S) -> dict[str, dict[str, float]]:
     """``{mode: {loop: phase margin deg}}`` of the hierarchy on ``groups`` (the networks' own
-    Jacobians at rest, ``fnn.linear``)."""
-    from fnn.linear import fnn_loop_open_responses, hierarchy_gains
-    from fnn.pid import _margins
+    Jacobians at rest, ``fnn.linear``): its own loops and the link break points every tuned
+    controller shares (``fnn.linear.fnn_actuator_open_responses``)."""
+    from fnn.linear import hierarchy_gains
 
-    gains = hierarchy_gains(groups)
+    return surface_margins(hierarchy_gains(groups), cfg, params, delay_s)
+
+
+def surface_margins(gains: dict[str, np.ndarray], cfg: HierarchyConfig, params: VehicleParams,
+                    delay_s: float = NOMINAL_ROUND_TRIP_S, w: np.ndarray | None = None,
+                    ground_only: bool = False) -> dict[str, dict[str, float]]:
+    """``fnn_margins`` from loop gains ``{loop: (k_p, k_d, k_i)}`` (a network's Jacobian or a
+    surface's own numbers), on the frequency grid ``w`` (default the full one);
+    ``ground_only`` skips the vehicle's on-board loops (not constrained)."""
+    from fnn.linear import fnn_actuator_open_responses, fnn_loop_open_responses
+    from fnn.pid import _W, _margins
+
+    w = _W if w is None else w
     out = {}
     for mode in ControlMode:
         if mode == ControlMode.OFFBOARD_ATTITUDE and "onboard_roll" not in gains:
             continue
-        resp = fnn_loop_open_responses(mode, gains, cfg, params, delay_s)
-        out[str(mode)] = {k: _margins(v).phase_margin_deg for k, v in resp.items()}
+        resp = dict(fnn_loop_open_responses(mode, gains, cfg, params, delay_s, w=w))
+        resp.update(fnn_actuator_open_responses(mode, gains, cfg, params, delay_s, w=w))
+        out[str(mode)] = {k: _margins(v, w).phase_margin_deg for k, v in resp.items()
+                          if not (ground_only and k.startswith("onboard"))}
     return out
 
 

@@ -267,6 +267,24 @@ def test_that_quick_training_lowers_the_cost_on_held_out_scenarios():
     assert r["rollouts"] <= QUICK.rollouts() + 2 * QUICK.held_out + QUICK.held_out
 
 
+def test_that_roll_outs_in_worker_processes_cost_what_they_cost_in_this_one():
+    """The tuner's pool (``gcs train --workers``) against the in-process path: two designs of
+    each controller on two scenarios, the same costs to the last bit, in the same order."""
+    from fnn.scenarios import load_scenario_spec
+    from gcs.studies.tune import _Rollouts
+
+    spec = load_scenario_spec()
+    scen = draw_scenarios(spec, np.random.default_rng(spec.seed))[:2]
+    for kind, dim in (("pid-tuned", 10), ("fnn", 14)):
+        us = [np.zeros(dim), np.full(dim, 0.1)]
+        jobs = [(u, s) for u in us for s in scen]
+        with _Rollouts(kind, scen, workers=1) as serial:
+            want = serial.costs(jobs)
+        with _Rollouts(kind, scen, workers=2) as pool:
+            got = pool.costs(jobs)
+        assert got == want and len(set(want)) == len(want), kind
+
+
 def test_that_the_surfaces_file_round_trips(tmp_path):
     from fnn.flight import SURFACE_FIELDS, SURFACE_KEY, load_weights, surfaces_from_file
     from fnn.train import save_weights

@@ -26,6 +26,10 @@ def train(
     scenarios: Path | None = typer.Option(None, "--scenarios",
                                           help="scenario distribution (default "
                                                "configs/train/scenarios.yaml)"),
+    workers: int | None = typer.Option(None, "--workers", min=1, max=64,
+                                       help="processes flying the roll-outs (default: the "
+                                            "machine's cores, at most 4; the result does not "
+                                            "depend on it)"),
 ) -> None:
     """Tune pid-tuned and the fuzzy-neural controller in closed loop on the training scenarios
     (same optimiser, budget, scenarios and margin constraint); writes pid-tuned.yaml,
@@ -36,7 +40,7 @@ def train(
     check_seed("--seed", seed)
     check_output_dir(out, "--out")  # before any training, not after it
     if not imitation:
-        _closed_loop(out, seed, quick, quiet, controllers, scenarios)
+        _closed_loop(out, seed, quick, quiet, controllers, scenarios, workers)
         return
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -67,7 +71,8 @@ def train(
 
 
 def _closed_loop(out: Path, seed: int, quick: bool, quiet: bool, controllers: str,
-                 scenarios: Path | None) -> None:
+                 scenarios: Path | None, workers: int | None) -> None:
+    import os
     from dataclasses import replace
 
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
@@ -85,6 +90,8 @@ def _closed_loop(out: Path, seed: int, quick: bool, quiet: bool, controllers: st
     if seed != 0:
         spec = replace(spec, seed=seed)
     budget = QUICK if quick else FULL
+    if workers is None:
+        workers = max(1, min(4, len(os.sched_getaffinity(0))))
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/"
                   "{task.total}"), TimeElapsedColumn(), disable=quiet) as bar:
         tasks = {k: bar.add_task(f"{k}: tuning", total=budget.generations) for k in kinds}
@@ -94,7 +101,7 @@ def _closed_loop(out: Path, seed: int, quick: bool, quiet: bool, controllers: st
                        description=f"{kind}: cost {rec['mean_cost']:.4f} "
                                    f"({rec['rollouts']} roll-outs)")
 
-        results = [tune(k, budget, spec, progress) for k in kinds]
+        results = [tune(k, budget, spec, progress, workers) for k in kinds]
     for r in results:
         held = r["held_out_cost"]
         write_outputs(r, out)

@@ -134,9 +134,8 @@ def controller_margins() -> dict[str, dict[str, dict[str, float]]]:
     from core.vehicle import load_vehicle
     from fnn.flight import DEFAULT_WEIGHTS, load_weights
     from fnn.hierarchy import load_config
-    from fnn.linear import fnn_loop_open_responses
-    from fnn.pid import DEFAULT_TUNED_PID_CONFIG, _margins, load_pid_config
-    from fnn.tuning import fnn_margins, pid_margins
+    from fnn.pid import DEFAULT_TUNED_PID_CONFIG, load_pid_config
+    from fnn.tuning import fnn_margins, pid_margins, surface_margins
 
     params = load_vehicle()
     cfg = load_config()
@@ -146,9 +145,7 @@ def controller_margins() -> dict[str, dict[str, dict[str, float]]]:
     gains = {n: np.array([s.kp, s.kd, s.ki]) for n, s in cfg.loops.items()}
     gains.update({f"onboard_{n}": np.array([s.kp, s.kd, s.ki])
                   for n, s in cfg.onboard_loops.items()})
-    out["teacher"] = {m: {k: _margins(v).phase_margin_deg for k, v in
-                          fnn_loop_open_responses(m, gains, cfg, params, 0.040).items()}
-                      for m in MODES}
+    out["teacher"] = surface_margins(gains, cfg, params)
     groups, _ = load_weights(DEFAULT_WEIGHTS)
     out["fnn-static"] = out["fnn"] = fnn_margins(groups, cfg, params)
     from core.resources import config_path

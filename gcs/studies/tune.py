@@ -43,6 +43,7 @@ from fnn.tuning import (
     fnn_margins,
     min_margin,
     pid_margins,
+    surface_margins,
 )
 
 CONTROLLERS = ("pid-tuned", "fnn")
@@ -203,19 +204,12 @@ class FnnCandidates:
         """The constraint's figure from the surfaces' gains at rest (what the networks'
         Jacobians reproduce, to ~1e-3), without fitting networks; on the frequency grid ``w``
         (default ``SEARCH_W``; the vehicle's on-board loops, not constrained, are skipped)."""
-        from fnn.linear import fnn_loop_open_responses
-        from fnn.pid import _margins
-
         w = SEARCH_W if w is None else w
         cfg = self.par.design(u)
         gains = {n: np.array([s.kp, s.kd, s.ki]) for n, s in cfg.loops.items()}
         gains.update({f"onboard_{n}": np.array([s.kp, s.kd, s.ki])
                       for n, s in cfg.onboard_loops.items()})
-        return min_margin({str(m): {k: _margins(v, w).phase_margin_deg for k, v in
-                                    fnn_loop_open_responses(m, gains, cfg, self.params,
-                                                            0.040, w=w).items()
-                                    if not k.startswith("onboard")}
-                           for m in ("offboard-motors", "offboard-attitude")})
+        return min_margin(surface_margins(gains, cfg, self.params, w=w, ground_only=True))
 
 
 def restore_feasibility(cands, margin_deg: float = MIN_PHASE_MARGIN_DEG + 5.0,
@@ -255,19 +249,97 @@ def restore_feasibility(cands, margin_deg: float = MIN_PHASE_MARGIN_DEG + 5.0,
 RESTORE = "search"
 
 
-def tune(kind: str, budget: Budget, spec: ScenarioSpec | None = None,
-         progress: Callable[[str, int, int, dict], None] | None = None) -> dict:
-    """Tune ``kind`` (``pid-tuned`` or ``fnn``) on the scenario pool; returns the result
-    (design, margins, learning curve, held-out costs)."""
+def _candidates(kind: str, params):
+    return PidCandidates(params) if kind == "pid-tuned" else FnnCandidates(params)
+
+
+class _Rollouts:
+    """The roll-outs of candidate designs ``u`` on scenarios, in this process (``workers``
+    1) or spread over a pool of worker processes, each with its own candidates and harness
+    (a flight is a pure function of its design and scenario, so the costs are the same to the
+    last bit either way: tests/test_closed_loop_training.py)."""
+
+    def __init__(self, kind: str, scenarios: list[Scenario], workers: int = 1) -> None:
+        from core.vehicle import load_vehicle
+
+        self.kind, self.workers, self.count = kind, max(1, int(workers)), 0
+        self.cands = _candidates(kind, load_vehicle())
+        self.by_name = {s.name: s for s in scenarios}
+        self.harness = Harness(scenarios) if self.workers == 1 else None
+        self._pool = None
+        if self.workers > 1:
+            from concurrent.futures import ProcessPoolExecutor
+
+            self._pool = ProcessPoolExecutor(self.workers, initializer=_worker_init,
+                                             initargs=(kind, scenarios))
+
+    def costs(self, jobs: list[tuple[np.ndarray, Scenario]]) -> list[float]:
+        """The cost of each ``(u, scenario)`` roll-out, in order."""
+        self.count += len(jobs)
+        if self._pool is None:
+            built: dict[bytes, Callable] = {}
+            out = []
+            for u, s in jobs:
+                key = np.asarray(u, float).tobytes()
+                if key not in built:
+                    built[key] = self.cands.build(u)[0]
+                out.append(self.harness.fly(s, built[key], self.cands.label)[0])
+            return out
+        return list(self._pool.map(_worker_fly, [(np.asarray(u, float), s.name)
+                                                 for u, s in jobs]))
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+        if self.harness is not None:
+            self.harness._dir.cleanup()
+
+    def __enter__(self) -> _Rollouts:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+_WORKER: dict = {}
+
+
+def _worker_init(kind: str, scenarios: list[Scenario]) -> None:
     from core.vehicle import load_vehicle
 
+    _WORKER.update(cands=_candidates(kind, load_vehicle()), harness=Harness(scenarios),
+                   scenarios={s.name: s for s in scenarios}, built={})
+
+
+def _worker_fly(job: tuple[np.ndarray, str]) -> float:
+    u, name = job
+    cands, built = _WORKER["cands"], _WORKER["built"]
+    key = u.tobytes()
+    if key not in built:
+        built.clear()  # one candidate's scenarios arrive together
+        built[key] = cands.build(u)[0]
+    return _WORKER["harness"].fly(_WORKER["scenarios"][name], built[key], cands.label)[0]
+
+
+def tune(kind: str, budget: Budget, spec: ScenarioSpec | None = None,
+         progress: Callable[[str, int, int, dict], None] | None = None,
+         workers: int = 1) -> dict:
+    """Tune ``kind`` (``pid-tuned`` or ``fnn``) on the scenario pool; returns the result
+    (design, margins, learning curve, held-out costs).  ``workers``: processes flying the
+    roll-outs (the result does not depend on it)."""
     spec = spec if spec is not None else load_scenario_spec()
     pool = draw_scenarios(spec, np.random.default_rng(spec.seed))
     held = draw_scenarios(spec, np.random.default_rng([spec.seed, 1000]), budget.held_out,
                           prefix="heldout")
-    harness = Harness(pool + held)
+    with _Rollouts(kind, pool + held, workers) as rollouts:
+        return _tune(kind, budget, spec, progress, pool, held, rollouts)
+
+
+def _tune(kind, budget, spec, progress, pool, held, rollouts: _Rollouts) -> dict:
+    from core.vehicle import load_vehicle
+
     params = load_vehicle()
-    cands = PidCandidates(params) if kind == "pid-tuned" else FnnCandidates(params)
+    cands = rollouts.cands
     t0 = time.perf_counter()
 
     def batch_for(generation: int) -> list[Scenario]:
@@ -275,19 +347,27 @@ def tune(kind: str, budget: Budget, spec: ScenarioSpec | None = None,
         idx = rng.choice(len(pool), size=min(budget.batch, len(pool)), replace=False)
         return [pool[i] for i in idx]
 
+    def mean_costs(us, scenarios) -> list[float]:
+        c = rollouts.costs([(u, s) for u in us for s in scenarios])
+        n = len(scenarios)
+        return [float(np.mean(c[i * n:(i + 1) * n])) for i in range(len(us))]
+
     def evaluate(us, generation):
         batch = batch_for(generation)
-        costs = []
+        costs: list[float | None] = []
+        feasible = []
         for u in us:
-            factory, margin, _ = cands.build(u)
+            margin = cands.build(u)[1]
             if margin < MIN_PHASE_MARGIN_DEG:
                 costs.append(INFEASIBLE_COST + (MIN_PHASE_MARGIN_DEG - margin))
             else:
-                costs.append(harness.mean_cost(batch, factory, cands.label))
-        return costs
+                costs.append(None)
+                feasible.append(u)
+        flown = iter(mean_costs(feasible, batch))
+        return [next(flown) if c is None else c for c in costs]
 
     def on_gen(g, rec):
-        rec["rollouts"] = harness.rollouts
+        rec["rollouts"] = rollouts.count
         rec["seconds"] = round(time.perf_counter() - t0, 1)
         if progress is not None:
             progress(kind, g + 1, budget.generations, rec)
@@ -306,15 +386,16 @@ def tune(kind: str, budget: Budget, spec: ScenarioSpec | None = None,
                                seed=spec.seed), on_gen)
     es.mean = es.mean + start
     u0 = np.zeros(cands.par.dim)
-    f0, m0, d0 = cands.build(u0)
-    f1, m1, d1 = cands.build(es.mean)
-    held_start = harness.mean_cost(held, f0, cands.label)
-    fs, ms_, _ = cands.build(start)
-    held_feasible = held_start if not start.any() else harness.mean_cost(held, fs, cands.label)
-    held_end = harness.mean_cost(held, f1, cands.label)
+    _, m0, _ = cands.build(u0)
+    _, m1, d1 = cands.build(es.mean)
+    _, ms_, _ = cands.build(start)
+    designs = [u0, es.mean] + ([start] if start.any() else [])
+    held_costs = mean_costs(designs, held)
+    held_start, held_end = held_costs[0], held_costs[1]
+    held_feasible = held_costs[2] if start.any() else held_start
     margins = (pid_margins(d1, params) if kind == "pid-tuned"
                else fnn_margins(d1[1], d1[0], params))
-    return {"controller": kind, "budget": budget.__dict__, "rollouts": harness.rollouts,
+    return {"controller": kind, "budget": budget.__dict__, "rollouts": rollouts.count,
             "seconds": round(time.perf_counter() - t0, 1), "history": es.history,
             "start_margin_deg": m0, "margin_deg": m1, "margins_deg": margins,
             "feasible": m1 >= MIN_PHASE_MARGIN_DEG,
