@@ -285,33 +285,71 @@ def fit_networks(cfg: HierarchyConfig, fitter: NetworkFitter,
 
 
 def fnn_margins(groups: dict[str, AnfisGroup], cfg: HierarchyConfig, params: VehicleParams,
-                delay_s: float = NOMINAL_ROUND_TRIP_S) -> dict[str, dict[str, float]]:
+                delay_s: float = NOMINAL_ROUND_TRIP_S, adaptation=None
+                ) -> dict[str, dict[str, float]]:
     """``{mode: {loop: phase margin deg}}`` of the hierarchy on ``groups`` (the networks' own
     Jacobians at rest, ``fnn.linear``): its own loops and the link break points every tuned
-    controller shares (``fnn.linear.fnn_actuator_open_responses``)."""
+    controller shares (``fnn.linear.fnn_actuator_open_responses``); with ``adaptation`` (an
+    ``fnn.adaptation.AdaptationConfig``) the smallest over the integral weights' box
+    (``surface_margins``)."""
     from fnn.linear import hierarchy_gains
 
-    return surface_margins(hierarchy_gains(groups), cfg, params, delay_s)
+    return surface_margins(hierarchy_gains(groups), cfg, params, delay_s,
+                           adaptation=adaptation)
+
+
+def adaptation_corners(adaptation) -> list[dict[str, float]]:
+    """The integral weights' settings whose margins bound the adaptive controller's: the
+    corners of the box ``[w_min, w_max]`` of the loops that adapt.  The linear model couples
+    no loops across axes, so the horizontal loops' two corners and the vertical pair's (down,
+    throttle) four are covered by these four settings (north and east move together: the
+    model has one horizontal axis)."""
+    from fnn.loops import LOOPS
+
+    names = [LOOPS[i] for i in adaptation.loops]
+    lo, hi = adaptation.w_min, adaptation.w_max
+    horizontal = [n for n in names if n in ("north", "east")]
+    vertical = [n for n in names if n in ("down", "throttle")]
+    other = [n for n in names if n not in horizontal + vertical]
+    out = []
+    for h, v in ((lo, (lo, lo)), (hi, (hi, hi)), (lo, (hi, lo)), (hi, (lo, hi))):
+        c = {n: h for n in horizontal + other}
+        c.update({n: v[i] for i, n in enumerate(("down", "throttle")) if n in vertical})
+        out.append(c)
+    return out
 
 
 def surface_margins(gains: dict[str, np.ndarray], cfg: HierarchyConfig, params: VehicleParams,
                     delay_s: float = NOMINAL_ROUND_TRIP_S, w: np.ndarray | None = None,
-                    ground_only: bool = False) -> dict[str, dict[str, float]]:
+                    ground_only: bool = False, adaptation=None) -> dict[str, dict[str, float]]:
     """``fnn_margins`` from loop gains ``{loop: (k_p, k_d, k_i)}`` (a network's Jacobian or a
     surface's own numbers), on the frequency grid ``w`` (default the full one);
-    ``ground_only`` skips the vehicle's on-board loops (not constrained)."""
+    ``ground_only`` skips the vehicle's on-board loops (not constrained).  ``adaptation``:
+    the on-line adaptation scales each adapting loop's ``k_i`` by its integral weight in
+    ``[w_min, w_max]``; every loop's figure is then its smallest over
+    ``adaptation_corners`` (what the adaptive controller can reach in flight)."""
     from fnn.linear import fnn_actuator_open_responses, fnn_loop_open_responses
     from fnn.pid import _W, _margins
 
     w = _W if w is None else w
-    out = {}
-    for mode in ControlMode:
-        if mode == ControlMode.OFFBOARD_ATTITUDE and "onboard_roll" not in gains:
-            continue
-        resp = dict(fnn_loop_open_responses(mode, gains, cfg, params, delay_s, w=w))
-        resp.update(fnn_actuator_open_responses(mode, gains, cfg, params, delay_s, w=w))
-        out[str(mode)] = {k: _margins(v, w).phase_margin_deg for k, v in resp.items()
-                          if not (ground_only and k.startswith("onboard"))}
+    settings = [{}] if adaptation is None else adaptation_corners(adaptation)
+    out: dict[str, dict[str, float]] = {}
+    for weights in settings:
+        g = dict(gains)
+        for n, wk in weights.items():
+            if n in g:
+                g[n] = np.array([g[n][0], g[n][1], g[n][2] * wk])
+        for mode in ControlMode:
+            if mode == ControlMode.OFFBOARD_ATTITUDE and "onboard_roll" not in g:
+                continue
+            resp = dict(fnn_loop_open_responses(mode, g, cfg, params, delay_s, w=w))
+            resp.update(fnn_actuator_open_responses(mode, g, cfg, params, delay_s, w=w))
+            m = out.setdefault(str(mode), {})
+            for k, v in resp.items():
+                if ground_only and k.startswith("onboard"):
+                    continue
+                pm = _margins(v, w).phase_margin_deg
+                m[k] = pm if k not in m else min(m[k], pm)
     return out
 
 

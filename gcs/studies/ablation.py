@@ -132,6 +132,7 @@ def _map(fn, jobs, workers: int, progress):
 def controller_margins() -> dict[str, dict[str, dict[str, float]]]:
     """``{controller: {mode: {loop: PM deg}}}`` at the nominal 40 ms round trip."""
     from core.vehicle import load_vehicle
+    from fnn.adaptation import AdaptationConfig
     from fnn.flight import DEFAULT_WEIGHTS, load_weights
     from fnn.hierarchy import load_config
     from fnn.pid import DEFAULT_TUNED_PID_CONFIG, load_pid_config
@@ -146,13 +147,18 @@ def controller_margins() -> dict[str, dict[str, dict[str, float]]]:
     gains.update({f"onboard_{n}": np.array([s.kp, s.kd, s.ki])
                   for n, s in cfg.onboard_loops.items()})
     out["teacher"] = surface_margins(gains, cfg, params)
+    # the adaptive rows over the integral weights' box (what the adaptation can reach)
+    adaptation = AdaptationConfig.from_dict(cfg.adaptation)
     groups, _ = load_weights(DEFAULT_WEIGHTS)
-    out["fnn-static"] = out["fnn"] = fnn_margins(groups, cfg, params)
+    out["fnn-static"] = fnn_margins(groups, cfg, params)
+    out["fnn"] = fnn_margins(groups, cfg, params, adaptation=adaptation)
     from core.resources import config_path
 
     cl = config_path("fnn", CLOSED_LOOP_WEIGHTS)
     if cl.is_file():
-        out["fnn-cl-static"] = out["fnn-cl"] = fnn_margins(load_weights(cl)[0], cfg, params)
+        groups = load_weights(cl)[0]
+        out["fnn-cl-static"] = fnn_margins(groups, cfg, params)
+        out["fnn-cl"] = fnn_margins(groups, cfg, params, adaptation=adaptation)
     return out
 
 

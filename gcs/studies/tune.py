@@ -172,11 +172,18 @@ class PidCandidates:
 
 
 class FnnCandidates:
+    """The hierarchy as it ships (``--controller fnn``): its candidates fly **with the
+    on-line adaptation**, and the constraint holds over the adaptation's reach (every loop's
+    margin at the corners of the integral weights' box, ``fnn.tuning.adaptation_corners``) --
+    a design stable at the trained weights whose integrators the adaptation can drive four
+    times faster is not a stable controller."""
+
     name = "fnn"
     #: what the flights are labelled (the on-board loops follow it: ``--onboard auto``)
-    label = "fnn-static"
+    label = "fnn"
 
     def __init__(self, params) -> None:
+        from fnn.adaptation import AdaptationConfig
         from fnn.flight import DEFAULT_WEIGHTS, load_weights
         from fnn.hierarchy import load_config
 
@@ -184,19 +191,23 @@ class FnnCandidates:
         self.par = FnnParametrisation(self.base)
         self.params = params
         self.fitter = NetworkFitter()
+        self.adaptation = AdaptationConfig.from_dict(self.base.adaptation)
         groups, _ = load_weights(DEFAULT_WEIGHTS)
         self.keep = {k: v for k, v in groups.items() if k.startswith("onboard")}
 
     def build(self, u):
+        from fnn.adaptation import FuzzyAdaptation
         from fnn.flight import FnnFlightController
+        from fnn.loops import LOOPS
 
         cfg = self.par.design(u)
         groups = fit_networks(cfg, self.fitter, self.keep)
-        margin = min_margin(fnn_margins(groups, cfg, self.params))
+        margin = min_margin(fnn_margins(groups, cfg, self.params, adaptation=self.adaptation))
+        adaptation = self.adaptation
 
         def factory(model, nominal, mode):
-            return FnnFlightController(groups, cfg, nominal.for_plant(model), mode, None,
-                                       "fnn-static")
+            return FnnFlightController(groups, cfg, nominal.for_plant(model), mode,
+                                       FuzzyAdaptation(adaptation, len(LOOPS)), "fnn")
 
         return factory, margin, (cfg, groups)
 
@@ -209,7 +220,8 @@ class FnnCandidates:
         gains = {n: np.array([s.kp, s.kd, s.ki]) for n, s in cfg.loops.items()}
         gains.update({f"onboard_{n}": np.array([s.kp, s.kd, s.ki])
                       for n, s in cfg.onboard_loops.items()})
-        return min_margin(surface_margins(gains, cfg, self.params, w=w, ground_only=True))
+        return min_margin(surface_margins(gains, cfg, self.params, w=w, ground_only=True,
+                                          adaptation=self.adaptation))
 
 
 def restore_feasibility(cands, margin_deg: float = MIN_PHASE_MARGIN_DEG + 5.0,
@@ -394,7 +406,7 @@ def _tune(kind, budget, spec, progress, pool, held, rollouts: _Rollouts) -> dict
     held_start, held_end = held_costs[0], held_costs[1]
     held_feasible = held_costs[2] if start.any() else held_start
     margins = (pid_margins(d1, params) if kind == "pid-tuned"
-               else fnn_margins(d1[1], d1[0], params))
+               else fnn_margins(d1[1], d1[0], params, adaptation=cands.adaptation))
     return {"controller": kind, "budget": budget.__dict__, "rollouts": rollouts.count,
             "seconds": round(time.perf_counter() - t0, 1), "history": es.history,
             "start_margin_deg": m0, "margin_deg": m1, "margins_deg": margins,
