@@ -121,6 +121,19 @@ class PidParametrisation(Parametrisation):
         self.params = tuple(Param(f, float(_get(base.offboard_motors, f)), s, lo, hi)
                             for f, s, lo, hi in _PID_FIELDS)
 
+    #: a field's exponent under a bandwidth scaling by lambda: every stage of the cascade is a
+    #: first-order loop around its inner ones (crossover ~ its kp), so kp x lambda, the PI
+    #: zero ki / kp x lambda (ki x lambda²); the integral's error clip is not a bandwidth
+    BANDWIDTH_EXPONENTS = {"kp": 1, "ki": 2, "max": 0}
+
+    def bandwidth_scaled(self, lam: float) -> np.ndarray:
+        """The ``u`` step that scales every tuned loop's bandwidth by ``lam``."""
+        u = np.zeros(self.dim)
+        for i, p in enumerate(self.params):
+            e = self.BANDWIDTH_EXPONENTS[p.name.rsplit(".", 1)[1].split("_")[0]]
+            u[i] = e * math.log(lam) / p.step
+        return u
+
     def design(self, u: np.ndarray):
         cascade = self.base.offboard_motors
         for name, v in self.values(u).items():
@@ -132,22 +145,22 @@ class PidParametrisation(Parametrisation):
         return replace(self.base, offboard_motors=cascade, offboard_attitude=att)
 
 
-def pid_margins(config, params: VehicleParams,
-                delay_s: float = NOMINAL_ROUND_TRIP_S) -> dict[str, dict[str, float]]:
+def pid_margins(config, params: VehicleParams, delay_s: float = NOMINAL_ROUND_TRIP_S,
+                w: np.ndarray | None = None) -> dict[str, dict[str, float]]:
     """``{mode: {loop: phase margin deg}}`` of a PID design: its own loops
-    (``fnn.pid.loop_margins``) and the link break points every tuned controller shares
-    (``fnn.pid.actuator_open_responses``)."""
-    from fnn.pid import _margins, actuator_open_responses, loop_margins
+    (``fnn.pid.loop_open_responses``, as ``fnn.pid.loop_margins``) and the link break points
+    every tuned controller shares (``fnn.pid.actuator_open_responses``), on the frequency grid
+    ``w`` (default the full one)."""
+    from fnn.pid import _W, _margins, actuator_open_responses, loop_open_responses
 
+    w = _W if w is None else w
     out = {}
     for mode, gains, inner in ((ControlMode.OFFBOARD_MOTORS, config.offboard_motors, None),
                                (ControlMode.OFFBOARD_ATTITUDE, config.offboard_attitude,
                                 config.onboard)):
-        m = loop_margins(gains, params, delay_s, inner=inner)
-        out[str(mode)] = {k: v.phase_margin_deg for k, v in m.items()}
-        out[str(mode)].update({k: _margins(v).phase_margin_deg for k, v in
-                               actuator_open_responses(gains, params, delay_s,
-                                                       inner=inner).items()})
+        resp = dict(loop_open_responses(gains, params, delay_s, inner=inner, w=w))
+        resp.update(actuator_open_responses(gains, params, delay_s, inner=inner, w=w))
+        out[str(mode)] = {k: _margins(v, w).phase_margin_deg for k, v in resp.items()}
     return out
 
 

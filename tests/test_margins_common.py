@@ -102,3 +102,38 @@ def test_that_the_constraint_sees_the_link_break_points_of_both_families():
     for m in (pm, fm):
         for mode in ControlMode:
             assert {"link_lateral", "link_vertical"} <= set(m[str(mode)])
+
+
+def test_that_four_adaptation_settings_bound_the_margins_of_every_corner_of_the_box():
+    """``adaptation_corners`` against brute force: every one of the 2^4 corners of the four
+    adapting loops' box, each loop's smallest margin, on a coarse grid."""
+    import itertools
+    from dataclasses import replace
+
+    from fnn.adaptation import AdaptationConfig
+    from fnn.loops import LOOPS
+    from fnn.tuning import surface_margins
+
+    cfg = load_config()
+    gains = hierarchy_gains(load_weights(config_path("fnn", "closed_loop_controller.npz"))[0])
+    ad = replace(AdaptationConfig.from_dict(cfg.adaptation), w_max=3.0)
+    names = [LOOPS[i] for i in ad.loops]
+    assert set(names) == {"north", "east", "down", "throttle"}
+    w = np.logspace(-2, 3, 3000)
+    got = surface_margins(gains, cfg, PARAMS, w=w, ground_only=True, adaptation=ad)
+    want: dict = {}
+    for corner in itertools.product((ad.w_min, ad.w_max), repeat=len(names)):
+        g = dict(gains)
+        for n, wk in zip(names, corner, strict=True):
+            g[n] = np.array([g[n][0], g[n][1], g[n][2] * wk])
+        for mode, m in surface_margins(g, cfg, PARAMS, w=w, ground_only=True).items():
+            for k, v in m.items():
+                want.setdefault(mode, {})[k] = min(v, want.get(mode, {}).get(k, np.inf))
+    assert got.keys() == want.keys()
+    for mode in want:
+        assert got[mode] == pytest.approx(want[mode], abs=1e-9)
+    # and the box costs margin: never more than at the trained weights
+    static = surface_margins(gains, cfg, PARAMS, w=w, ground_only=True)
+    for mode in static:
+        for k, v in static[mode].items():
+            assert got[mode][k] <= v + 1e-9

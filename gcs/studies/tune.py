@@ -146,6 +146,18 @@ class Harness:
 
 
 # ---- the two controllers' candidates --------------------------------------------------------
+def _cached_build(cands, u):
+    """``cands._build(u)``, the last few designs remembered (the repair judges a design, then
+    the ES flies the same one)."""
+    key = np.asarray(u, float).tobytes()
+    cache = cands.__dict__.setdefault("_builds", {})
+    if key not in cache:
+        if len(cache) >= 4:
+            cache.pop(next(iter(cache)))
+        cache[key] = cands._build(u)
+    return cache[key]
+
+
 class PidCandidates:
     name = "pid-tuned"
     label = "pid-tuned"
@@ -157,6 +169,9 @@ class PidCandidates:
         self.params = params
 
     def build(self, u):
+        return _cached_build(self, u)
+
+    def _build(self, u):
         from fnn.pid import PidController
 
         cfg = self.par.design(u)
@@ -167,8 +182,10 @@ class PidCandidates:
 
         return factory, margin, cfg
 
-    def margin(self, u) -> float:
-        return min_margin(pid_margins(self.par.design(u), self.params))
+    def margin(self, u, w: np.ndarray | None = None) -> float:
+        """The constraint's figure on the frequency grid ``w`` (default ``SEARCH_W``)."""
+        return min_margin(pid_margins(self.par.design(u), self.params,
+                                      w=SEARCH_W if w is None else w))
 
 
 class FnnCandidates:
@@ -196,6 +213,9 @@ class FnnCandidates:
         self.keep = {k: v for k, v in groups.items() if k.startswith("onboard")}
 
     def build(self, u):
+        return _cached_build(self, u)
+
+    def _build(self, u):
         from fnn.adaptation import FuzzyAdaptation
         from fnn.flight import FnnFlightController
         from fnn.loops import LOOPS
@@ -256,8 +276,54 @@ def restore_feasibility(cands, margin_deg: float = MIN_PHASE_MARGIN_DEG + 5.0,
     return u
 
 
-#: how an infeasible start is made feasible: "bandwidth" (one factor on every loop's
-#: bandwidth, to the constraint + 3 deg) or "search" (the greedy random search, + 5 deg)
+#: the repair's target on the search grid: a little above the constraint, so that the
+#: candidate meets it on the full grid too (the two differ by < 1e-3 deg)
+REPAIR_MARGIN_DEG = MIN_PHASE_MARGIN_DEG + 0.1
+
+
+def repair(cands, u: np.ndarray, margin_deg: float = REPAIR_MARGIN_DEG,
+           lam_min: float = 0.2, coarse: float = 0.05, iterations: int = 5
+           ) -> tuple[np.ndarray, float]:
+    """A candidate made feasible by the same operator for every controller: every tuned
+    loop's bandwidth scaled by one factor ``lam <= 1`` (``par.bandwidth_scaled``: ratios,
+    damping, saturations and shapes kept).  ``lam`` walks down from 1 in steps of ``coarse``
+    to the first design meeting ``margin_deg`` (the margin need not grow monotonically as the
+    loops slow: the gains' bounds clip), then bisects between it and the step above.
+    Returns ``(u', lam)``: ``lam`` 1 when ``u`` already meets it; ``(u, 0.0)`` when no ``lam``
+    down to ``lam_min`` does (the candidate is then refused as infeasible).  The ES ranks a
+    candidate by the cost of its repaired design."""
+    if cands.margin(u) >= margin_deg:
+        return u, 1.0
+    scale = cands.par.bandwidth_scaled
+    hi = 1.0
+    for k in range(1, int(round((1.0 - lam_min) / coarse)) + 1):
+        lo = 1.0 - k * coarse
+        if cands.margin(u + scale(lo)) >= margin_deg:
+            break
+        hi = lo
+    else:
+        return u, 0.0
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        if cands.margin(u + scale(mid)) >= margin_deg:
+            lo = mid
+        else:
+            hi = mid
+    # the figure the candidate is judged by (``build``: the full grid; for the networks their
+    # fitted Jacobians, within ~2 deg of the surfaces' own gains): a few more small steps
+    for _ in range(10):
+        if cands.build(u + scale(lo))[1] >= MIN_PHASE_MARGIN_DEG or lo - 0.01 < lam_min:
+            break
+        lo -= 0.01
+    return u + scale(lo), lo
+
+
+#: how an infeasible start is made feasible: "search" (a greedy random search on the linear
+#: model to the constraint + 5 deg, ~2 min for the hierarchy with the adaptation's box),
+#: "repair" (``repair``: the operator every candidate goes through, one bandwidth factor; the
+#: hierarchy's start then flies a held-out cost of 3.52 against the search's 2.18 at the quick
+#: budget: every loop slowed by ~0.6 where the attitude loop alone lacks margin) or
+#: "bandwidth" (one factor, to the constraint + 3 deg)
 RESTORE = "search"
 
 
@@ -364,17 +430,26 @@ def _tune(kind, budget, spec, progress, pool, held, rollouts: _Rollouts) -> dict
         n = len(scenarios)
         return [float(np.mean(c[i * n:(i + 1) * n])) for i in range(len(us))]
 
+    repaired_count = [0, 0]  # candidates repaired, candidates in all
+
+    last_feasible_mean = [None]
+
     def evaluate(us, generation):
         batch = batch_for(generation)
         costs: list[float | None] = []
         feasible = []
-        for u in us:
-            margin = cands.build(u)[1]
+        for i, u in enumerate(us):
+            r, lam = repair(cands, u)
+            repaired_count[0] += lam < 1.0
+            repaired_count[1] += 1
+            margin = cands.build(r)[1]
             if margin < MIN_PHASE_MARGIN_DEG:
                 costs.append(INFEASIBLE_COST + (MIN_PHASE_MARGIN_DEG - margin))
             else:
                 costs.append(None)
-                feasible.append(u)
+                feasible.append(r)
+                if i == 0:  # the ES's mean comes first
+                    last_feasible_mean[0] = r
         flown = iter(mean_costs(feasible, batch))
         return [next(flown) if c is None else c for c in costs]
 
@@ -384,8 +459,11 @@ def _tune(kind, budget, spec, progress, pool, held, rollouts: _Rollouts) -> dict
         if progress is not None:
             progress(kind, g + 1, budget.generations, rec)
 
-    start = restore_feasibility(cands, bandwidth_margin_deg=MIN_PHASE_MARGIN_DEG + 3.0
-                                if RESTORE == "bandwidth" else None)
+    if RESTORE == "repair":
+        start = repair(cands, np.zeros(cands.par.dim))[0]
+    else:
+        start = restore_feasibility(cands, bandwidth_margin_deg=MIN_PHASE_MARGIN_DEG + 3.0
+                                    if RESTORE == "bandwidth" else None)
     if progress is not None:
         progress(kind, 0, budget.generations, {"mean_cost": float("nan"), "rollouts": 0})
 
@@ -396,7 +474,12 @@ def _tune(kind, budget, spec, progress, pool, held, rollouts: _Rollouts) -> dict
                      EsOptions(generations=budget.generations, pairs=budget.pairs,
                                sigma=budget.sigma, learning_rate=budget.learning_rate,
                                seed=spec.seed), on_gen)
-    es.mean = es.mean + start
+    # the result: the final mean, repaired; if no bandwidth factor makes it feasible, the last
+    # generation's mean that was (never an infeasible design)
+    es.mean, final_lam = repair(cands, es.mean + start)
+    if cands.build(es.mean)[1] < MIN_PHASE_MARGIN_DEG:
+        es.mean = last_feasible_mean[0] if last_feasible_mean[0] is not None else start
+        final_lam = None
     u0 = np.zeros(cands.par.dim)
     _, m0, _ = cands.build(u0)
     _, m1, d1 = cands.build(es.mean)
@@ -414,6 +497,8 @@ def _tune(kind, budget, spec, progress, pool, held, rollouts: _Rollouts) -> dict
             "held_out_cost": {"start": held_start, "feasible_start": held_feasible,
                               "tuned": held_end},
             "feasible_start_margin_deg": ms_,
+            "repaired": {"candidates": repaired_count[0], "of": repaired_count[1],
+                         "result_bandwidth_factor": final_lam},
             "design": dump_design(cands.par, es.mean), "u": es.mean.tolist(),
             "feasible_start_u": start.tolist(),
             "scenario_seed": spec.seed, "_design": d1}
