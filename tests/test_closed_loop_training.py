@@ -285,6 +285,46 @@ def test_that_roll_outs_in_worker_processes_cost_what_they_cost_in_this_one():
         assert got == want and len(set(want)) == len(want), kind
 
 
+def test_that_the_pid_bandwidth_factor_scales_gains_and_keeps_the_integral_clip():
+    from fnn.pid import load_pid_config
+
+    par = PidParametrisation(load_pid_config())
+    lam = 0.7
+    base, got = par.values(np.zeros(par.dim)), par.values(par.bandwidth_scaled(lam))
+    for name, v in base.items():
+        field = name.rsplit(".", 1)[1]
+        want = v if field.startswith("max_") else v * lam ** (2 if field.startswith("ki") else 1)
+        assert got[name] == pytest.approx(want, rel=1e-12), name
+
+
+@pytest.mark.parametrize("kind", ["pid-tuned", "fnn"])
+def test_that_a_repaired_candidate_meets_the_constraint_with_its_ratios_kept(kind):
+    """``repair``: an infeasible perturbation of the start becomes the same design with every
+    loop's bandwidth scaled by one factor, meeting the constraint on the search's figure (the
+    surfaces' own gains); the tuner then judges the built design (for the networks their
+    fitted Jacobians, which can differ by ~2 deg: such a candidate is refused, not flown)."""
+    from gcs.studies.tune import FnnCandidates, PidCandidates, repair
+
+    c = (PidCandidates if kind == "pid-tuned" else FnnCandidates)(load_vehicle())
+    rng = np.random.default_rng(3)
+    repaired, built_ok = 0, 0
+    for _ in range(12):
+        u = rng.standard_normal(c.par.dim) * 0.4
+        if c.margin(u) >= MIN_PHASE_MARGIN_DEG:
+            continue
+        r, lam = repair(c, u)
+        if lam == 0.0:  # no factor helps this one: refused, not flown
+            continue
+        assert 0.2 <= lam < 1.0
+        np.testing.assert_allclose(r - u, c.par.bandwidth_scaled(lam), atol=1e-12)
+        assert c.margin(r) >= MIN_PHASE_MARGIN_DEG
+        repaired += 1
+        built_ok += c.build(r)[1] >= MIN_PHASE_MARGIN_DEG
+        if built_ok == 2:
+            break
+    assert repaired >= 2 and built_ok >= 1
+
+
 def test_that_the_surfaces_file_round_trips(tmp_path):
     from fnn.flight import SURFACE_FIELDS, SURFACE_KEY, load_weights, surfaces_from_file
     from fnn.train import save_weights
