@@ -43,32 +43,32 @@ onboard:
 offboard_motors:
   rate_hz: 50.0
   position:
-    kp_horizontal_1_s: 0.6904657723708478
-    kp_vertical_1_s: 1.274203038039093
+    kp_horizontal_1_s: 0.7633966346288744
+    kp_vertical_1_s: 1.2374866889717877
     max_horizontal_speed_mps: 18.0
     max_climb_mps: 2.0
     max_descent_mps: 1.5
   velocity:
-    kp_horizontal_1_s: 2.5797934887822795
-    ki_horizontal_1_s2: 0.1282784799354544
-    kp_vertical_1_s: 4.229866010098779
-    ki_vertical_1_s2: 1.9352478426055368
+    kp_horizontal_1_s: 2.010438595648597
+    ki_horizontal_1_s2: 0.10706416981097505
+    kp_vertical_1_s: 4.018216777867567
+    ki_vertical_1_s2: 1.3702156957891978
     max_integral_horizontal_mps2: 3.0
     max_integral_vertical_mps2: 4.0
-    max_integrated_error_horizontal_mps: 0.11971731765189249
+    max_integrated_error_horizontal_mps: 0.10776548437742561
     max_integrated_error_vertical_mps: 0.3
     max_tilt_deg: 28.0
     drag_feedforward: 1.0
     min_thrust_fraction_of_weight: 0.2
     max_thrust_fraction_of_max: 0.9
   attitude:
-    kp_roll_pitch_1_s: 4.571476003401569
+    kp_roll_pitch_1_s: 2.977111496860372
     kp_yaw_1_s: 1.0
     max_rate_roll_pitch_deg_s: 120.0
     max_rate_yaw_deg_s: 60.0
   rate:
-    kp_roll_pitch_1_s: 7.378397605784672
-    ki_roll_pitch_1_s2: 1.85519304517117
+    kp_roll_pitch_1_s: 7.685220526801171
+    ki_roll_pitch_1_s2: 1.5263988785143556
     kd_roll_pitch: 0.05
     kp_yaw_1_s: 3.0
     ki_yaw_1_s2: 1.0
@@ -82,19 +82,19 @@ offboard_motors:
 offboard_attitude:
   rate_hz: 50.0
   position:
-    kp_horizontal_1_s: 0.6904657723708478
-    kp_vertical_1_s: 1.274203038039093
+    kp_horizontal_1_s: 0.7633966346288744
+    kp_vertical_1_s: 1.2374866889717877
     max_horizontal_speed_mps: 18.0
     max_climb_mps: 2.0
     max_descent_mps: 1.5
   velocity:
-    kp_horizontal_1_s: 2.5797934887822795
-    ki_horizontal_1_s2: 0.1282784799354544
-    kp_vertical_1_s: 4.229866010098779
-    ki_vertical_1_s2: 1.9352478426055368
+    kp_horizontal_1_s: 2.010438595648597
+    ki_horizontal_1_s2: 0.10706416981097505
+    kp_vertical_1_s: 4.018216777867567
+    ki_vertical_1_s2: 1.3702156957891978
     max_integral_horizontal_mps2: 3.0
     max_integral_vertical_mps2: 4.0
-    max_integrated_error_horizontal_mps: 0.11971731765189249
+    max_integrated_error_horizontal_mps: 0.10776548437742561
     max_integrated_error_vertical_mps: 0.3
     max_tilt_deg: 28.0
     drag_feedforward: 1.0
