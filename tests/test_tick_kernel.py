@@ -16,6 +16,9 @@ failing quantity and time say where.
 
 from __future__ import annotations
 
+import math
+
+import fpu
 import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as ref
@@ -26,7 +29,10 @@ from sitl_plant.sensors import BatteryConfig, ImuConfig
 from sitl_plant.vehicle import Vehicle, VehicleConfig
 
 NAN = float("nan")
-TOL = dict(rtol=1e-12, atol=1e-12)
+#: bit for bit where numpy sums as the kernel does; elsewhere the ulp differences a 20 s flight
+#: grows (tests/fpu.py: < 3e-8 relative seen)
+TOL = dict(rtol=1e-12, atol=1e-12) if fpu.kernel_sums_are_numpys() else \
+    dict(rtol=1e-6, atol=1e-9)
 NOISY = dict(imu=ImuConfig(gyro_bias_rad_s=(0.01, -0.02, 0.005),
                            gyro_bias_walk_rad_s_per_sqrt_s=1e-3,
                            accel_bias_walk_mps2_per_sqrt_s=1e-2),
@@ -136,28 +142,37 @@ def test_that_the_compiled_tick_draws_each_sensors_normals_as_block_normals_does
     _assert_same(a, b)
 
 
+def test_that_the_kernels_small_sums_are_within_an_ulp_of_exact_arithmetic():
+    """The kernel's norms and 3 x 3 products against exact rational arithmetic (the reference
+    on every machine): within 1.5 ulp of the exact value, as numpy's own are."""
+    from fractions import Fraction
+
+    def exact(a, q, r):
+        def dot(x, y):
+            return float(sum(Fraction(float(u)) * Fraction(float(v))
+                             for u, v in zip(x, y, strict=True)))
+
+        def norm(x):
+            return math.sqrt(sum(Fraction(float(u)) ** 2 for u in x))
+
+        return np.r_[norm(a), norm(q), [dot(r[:, i], a) for i in range(3)],
+                     [dot(r[i], a) for i in range(3)]]
+
+    for a, q, r in fpu.sample(400):
+        want = exact(a, q, r)
+        # the products' own size bounds the rounding of their sum (cancellation)
+        scale = np.r_[np.linalg.norm(a), np.linalg.norm(q),
+                      [np.abs(r[:, i]) @ np.abs(a) for i in range(3)],
+                      [np.abs(r[i]) @ np.abs(a) for i in range(3)]]
+        for got in (fpu.kernel_sums(a, q, r), fpu.numpy_sums(a, q, r)):
+            assert np.all(np.abs(got - want) <= 1.5 * np.spacing(scale) + 1e-300)
+
+
+@pytest.mark.skipif(not fpu.kernel_sums_are_numpys(),
+                    reason="this machine's numpy sums small products in another order")
 def test_that_the_kernels_small_sums_are_numpys():
     """The assumption behind the bit-identity: the kernel's norms and 3 x 3 products equal
-    numpy's (``np.linalg.norm``, ``R.T @ a``, ``R @ a``) on this machine's BLAS."""
-    from numba import njit
-
-    from core.rotations import quat_to_matrix_normalised
-    from sitl_plant import tick_kernel as tk
-
-    @njit
-    def sums(a, q, r):
-        out = np.empty(8)
-        out[0] = tk._norm3(a[0], a[1], a[2])
-        out[1] = tk._norm4(q[0], q[1], q[2], q[3])
-        for i in range(3):
-            out[2 + i] = tk._dot3(r[0, i], r[1, i], r[2, i], a[0], a[1], a[2])
-            out[5 + i] = tk._row3(r[i, 0], r[i, 1], r[i, 2], a[0], a[1], a[2])
-        return out
-
-    rng = np.random.default_rng(11)
-    for _ in range(2000):
-        a = rng.standard_normal(3) * 10.0 ** rng.uniform(-3, 3)
-        q = rng.standard_normal(4)
-        r = quat_to_matrix_normalised(q)
-        ref = np.r_[np.linalg.norm(a), np.linalg.norm(q), r.T @ a, r @ a]
-        np.testing.assert_array_equal(sums(a, q, r), ref)
+    numpy's (``np.linalg.norm``, ``R.T @ a``, ``R @ a``) on this machine's BLAS (the behaviour
+    pin's machine; tests/fpu.py says where it does not hold)."""
+    for a, q, r in fpu.sample():
+        np.testing.assert_array_equal(fpu.kernel_sums(a, q, r), fpu.numpy_sums(a, q, r))
