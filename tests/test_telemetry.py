@@ -387,3 +387,79 @@ def test_that_a_sampled_publisher_sends_each_keys_newest_sample_per_window_and_e
     assert [r.json()["phase"] for r in got if "mission" in r.key] == [f"P{i}" for i in range(30)]
     assert tp.stats["superseded"] == len(admitted) - 1
 
+
+
+def test_that_inline_batches_send_the_sampled_selection_on_the_callers_thread(
+        endpoint, monitor_session):
+    """``inline_batches`` (lockstep's publisher): no thread; a window's batch leaves on the first
+    call after the window, with the same newest-per-key selection and every event, by the
+    clock; what is left goes at ``flush``."""
+    clock = SimClock()
+    tp = publisher(endpoint, clock=clock, state_inline=False, sample_period_s=0.02,
+                   sample_window_s=0.002, inline_batches=True)
+    msgs = decoded(vehicle_frames(30, sysid=4))
+    try:
+        assert tp._thread is None
+        got: list = []
+
+        def send():
+            assert wait_for_subscriber(tp.session, "mavlink/4/1/ATTITUDE", 10.0)
+            assert wait_for_subscriber(tp.session, "fnn-gcs/4/mission", 10.0)
+            for i, m in enumerate(msgs):  # 1 ms apart: windows open at 0 and 20 ms
+                clock.sleep_until(0.001 * i)
+                tp.publish_message(m)
+                tp.publish_mission(4, f"P{i}")
+                if i == 2:  # the first call after the first window sent its batch
+                    assert tp.stats["published"] == 2 + 2  # ATTITUDE, its raw frame, P0, P1
+            assert tp.flush()
+            assert len(tp.queue) == 0
+
+        got = collect(monitor_session, ["mavlink/4/1/ATTITUDE", "fnn-gcs/4/mission"],
+                      count=32, timeout_s=10, on_ready=send)
+    finally:
+        tp.close()
+    admitted = [i for i in range(30) if 0.001 * i < 0.002 or 0.020 <= 0.001 * i < 0.022]
+    assert tp.stats["sampled_out"] == 30 - len(admitted)
+    att = [r.json()["message"]["time_boot_ms"] for r in got if "ATTITUDE" in r.key]
+    assert att == [1000 + 1, 1000 + 21]  # each window's newest admitted sample of the key
+    assert [r.json()["phase"] for r in got if "mission" in r.key] == [f"P{i}" for i in range(30)]
+    assert tp.stats["superseded"] == len(admitted) - 2
+    assert tp.stats["errors"] == 0
+
+
+def test_that_inline_batches_need_a_sample_period(endpoint):
+    with pytest.raises(ValueError, match="inline_batches"):
+        publisher(endpoint, inline_batches=True)
+
+
+def test_that_the_str_key_encoding_gives_dumps_bytes_for_every_message_of_a_flight(tmp_path):
+    """``_dumps_str_keys`` (the envelope and state encoding) against ``dumps`` (the reference:
+    ``_finite`` first): every message a short lockstep flight's vehicle sent, and payloads that
+    must take the reference's path (NaN, inf, numpy values, tuples)."""
+    from gcs.flight.options import FlyOptions
+    from gcs.flight.run import fly
+    from gcs.telemetry.publisher import _dumps_str_keys, dumps, state_payload
+    from links.tlog import read_tlog
+
+    fly(FlyOptions(mission="thesis-no-wind", lockstep=True, out_dir=tmp_path / "run",
+                   plots="none", stop_after_s=3.0))
+    (tlog,) = (tmp_path / "run").glob("*.tlog")
+    gcs = MavlinkCodec(255, 190)
+    names = set()
+    n = 0
+    for rec in read_tlog(tlog):
+        for msg in gcs.decode(rec.frame):
+            envelope = mavlink_envelope(msg)[3]
+            assert _dumps_str_keys(envelope) == dumps(envelope), msg.get_type()
+            names.add(msg.get_type())
+            n += 1
+    assert n > 500 and len(names) >= 8, (n, names)
+    nan, inf = float("nan"), float("inf")
+    for payload in (
+        state_payload(1.0, [1.0, nan, 3.0], (inf, -inf, 0.0), np.array([0.1, 0.2, 0.3]),
+                      np.float32([1, 2, 3]), np.array([nan, 1.0, 2.0]), "LEG"),
+        {"t_s": np.float64(2.5), "v": (1.0, (2.0, -0.0)), "w": np.arange(3), "n": None},
+        {"a": np.float32(0.1), "b": np.int64(7), "c": [np.bool_(True), True, 1e308 * 10]},
+        {"header": {"system_id": 1}, "message": {"type": "X", "x": [nan], "y": "é"}},
+    ):
+        assert _dumps_str_keys(payload) == dumps(payload), payload

@@ -151,6 +151,18 @@ def dumps(payload) -> bytes:
     return json.dumps(_finite(payload), separators=(",", ":"), allow_nan=False).encode()
 
 
+def _dumps_str_keys(payload) -> bytes:
+    """``dumps`` of a payload whose dict keys are all str (a decoded message's envelope, the
+    state), without walking it first: ``json.dumps`` alone gives the same bytes when every
+    float is finite and every value is a JSON type (tuples are lists to it, as to
+    ``_finite``); otherwise it raises and ``dumps`` does it.  (Only for str keys: ``_finite``
+    makes a key ``True`` "True" where JSON would write "true".)"""
+    try:
+        return json.dumps(payload, separators=(",", ":"), allow_nan=False).encode()
+    except (ValueError, TypeError):
+        return dumps(payload)
+
+
 def mavlink_envelope(msg_or_dict) -> tuple[int, int, str, dict, bytes | None]:
     """(sysid, compid, MSGNAME, JSON envelope, raw frame or None) of a decoded message.
 
@@ -228,7 +240,13 @@ class TelemetryPublisher:
     the rest.  For a lockstep flight, whose simulated 50 Hz streams run at many times real
     time: a monitor still gets every key at up to ``1 / sample_period_s`` Hz, and the encoding
     no longer competes with the loop for the GIL.  None (default): every sample, as soon as
-    the thread gets to it."""
+    the thread gets to it.
+    ``inline_batches`` (needs ``sample_period_s``): no sending thread at all; the caller's
+    thread sends each window's batch (the same newest-per-key selection) on its first
+    ``publish_*`` call after the window has closed, and what is left at ``flush`` / ``close``.
+    For lockstep, whose loop never sleeps: a thread of its own made the loop wait for the GIL
+    after each of the thread's wake-ups and zenoh ``put``s (numpy's BLAS calls release it, the
+    thread takes it), which cost the loop more than the batches' encoding itself."""
 
     def __init__(
         self,
@@ -243,6 +261,7 @@ class TelemetryPublisher:
         state_inline: bool = True,
         sample_period_s: float | None = None,
         sample_window_s: float = 0.002,
+        inline_batches: bool = False,
         start: bool = True,
     ) -> None:
         if queue_size < 1 or not link_period_s > 0 or not coalesce_s >= 0:
@@ -278,6 +297,9 @@ class TelemetryPublisher:
             raise ValueError(f"need sample_period_s > 0 or None, got {sample_period_s}")
         self.sample_period_s = sample_period_s
         self.sample_window_s = float(sample_window_s)
+        if inline_batches and sample_period_s is None:
+            raise ValueError("inline_batches needs sample_period_s")
+        self.inline_batches = bool(inline_batches)
         self.superseded = 0
         self.sampled_out = 0
         self._window_end_s = -math.inf
@@ -292,7 +314,7 @@ class TelemetryPublisher:
 
     # ---- lifecycle ----------------------------------------------------------------------------
     def start(self) -> None:
-        if self._thread is None:
+        if self._thread is None and not self.inline_batches:
             self._thread = threading.Thread(
                 target=self._run, name="telemetry-publisher", daemon=True
             )
@@ -308,6 +330,8 @@ class TelemetryPublisher:
         """Send what is queued, stop the thread, undeclare everything, close an owned session."""
         if self._closed:
             return
+        if self.inline_batches:
+            self._send_inline_batch()
         self._closed = True
         self._stop = True
         self._closing.set()
@@ -348,6 +372,8 @@ class TelemetryPublisher:
 
     def flush(self, timeout_s: float = 2.0) -> bool:
         """Wait until everything queued so far has been sent (True) or ``timeout_s`` passes."""
+        if self.inline_batches and not self._closed:
+            self._send_inline_batch()
         if self._thread is None:
             return len(self.queue) == 0
         with self._idle:
@@ -366,7 +392,13 @@ class TelemetryPublisher:
             self._next_window_s = now + self.sample_period_s
             return True
         self.sampled_out += 1
+        if self.inline_batches and self.queue._items:
+            self._send_inline_batch()
         return False
+
+    def _send_inline_batch(self) -> None:
+        """``inline_batches``: what is queued, sent now on the caller's thread."""
+        self._send_batch(self._newest_per_key(self.queue.drain()))
 
     def publish_message(self, msg) -> None:
         """A decoded MAVLink message (pymavlink message or ``message_to_dict`` dict)."""
@@ -517,11 +549,13 @@ class TelemetryPublisher:
     def _send(self, item: tuple, inline: bool = False) -> None:
         kind = item[0]
         if kind == _MSG:
-            sysid, compid, name, envelope, raw = mavlink_envelope(item[1])
+            msg = item[1]
+            sysid, compid, name, envelope, raw = mavlink_envelope(msg)
             if sysid not in self._tokens:
                 self.add_vehicle(sysid)
-            self._put(KEY_MAVLINK.format(sysid=sysid, compid=compid, name=name),
-                      dumps(envelope), JSON)
+            # a message object's envelope has str keys only (a dict handed in may not)
+            payload = dumps(envelope) if isinstance(msg, Mapping) else _dumps_str_keys(envelope)
+            self._put(KEY_MAVLINK.format(sysid=sysid, compid=compid, name=name), payload, JSON)
             if raw is not None and self.raw_frames:
                 self._put(KEY_RAW, raw, OCTETS)
         elif kind == _RAW:
@@ -531,7 +565,7 @@ class TelemetryPublisher:
             if sysid not in self._tokens:
                 self.add_vehicle(sysid)
             payload = state_payload(t_s, pos, vel, euler, rates, wind, phase)
-            self._put(KEY_STATE.format(sysid=sysid), dumps(payload), JSON, inline)
+            self._put(KEY_STATE.format(sysid=sysid), _dumps_str_keys(payload), JSON, inline)
         elif kind == _LINK:
             _, sysid, t_s, counters = item
             if sysid not in self._tokens:
@@ -562,6 +596,18 @@ class TelemetryPublisher:
         keep.reverse()
         return keep
 
+    def _send_batch(self, batch: list) -> None:
+        for i, item in enumerate(batch):
+            if self._abort:
+                self.discarded += len(batch) - i + len(self.queue.drain())
+                break
+            try:
+                self._send(item)
+            except Exception as exc:  # a bad item must not kill the thread / loop; count it
+                self.errors += 1
+                log.log(logging.WARNING if self.errors == 1 else logging.DEBUG,
+                        "telemetry item %r not published: %s", item[0], exc)
+
     def _run(self) -> None:
         wall = RealTimeClock()
         last_batch_s = -math.inf
@@ -581,16 +627,7 @@ class TelemetryPublisher:
             batch = self.queue.drain()
             if self.sample_period_s is not None:
                 batch = self._newest_per_key(batch)
-            for i, item in enumerate(batch):
-                if self._abort:
-                    self.discarded += len(batch) - i + len(self.queue.drain())
-                    break
-                try:
-                    self._send(item)
-                except Exception as exc:  # a bad item must not kill the thread; count it
-                    self.errors += 1
-                    log.log(logging.WARNING if self.errors == 1 else logging.DEBUG,
-                            "telemetry item %r not published: %s", item[0], exc)
+            self._send_batch(batch)
             with self._idle:
                 self._busy = False
                 self._idle.notify_all()
@@ -830,7 +867,8 @@ def open_telemetry(enabled: bool, config_file=None, connect=None, listen=None,
     command line's overrides, or None when ``enabled`` is false or the default session cannot
     open (logged).  A session the user configured that cannot open is bad input (raised).
     ``lockstep``: the flight runs faster than real time; publish sampled batches
-    (``sample_period_s``, states queued like the rest) instead of every sample."""
+    (``sample_period_s``, states queued like the rest) instead of every sample, sent by the
+    loop's thread (``inline_batches``: no sending thread to wait on for the GIL)."""
     if not enabled:
         return None
     options = ZenohOptions.from_cli(Role.PUBLISHER, config_file=config_file, connect=connect,
@@ -838,7 +876,8 @@ def open_telemetry(enabled: bool, config_file=None, connect=None, listen=None,
     try:
         if lockstep:
             return TelemetryPublisher(options=options, state_inline=False,
-                                      sample_period_s=LOCKSTEP_SAMPLE_PERIOD_S)
+                                      sample_period_s=LOCKSTEP_SAMPLE_PERIOD_S,
+                                      inline_batches=True)
         return TelemetryPublisher(options=options)
     except ZenohConfigError as exc:
         if config_file or connect or listen:
