@@ -204,3 +204,49 @@ def test_that_gcs_fly_as_a_process_ends_itself_with_its_files_whole(tmp_path):
                           "--no-zenoh"], capture_output=True, text=True, env=env, cwd=root,
                          timeout=120)
     assert bad.returncode == 2 and "--seed" in bad.stderr
+
+
+def test_that_a_gcs_fly_process_runs_blas_on_one_thread_and_flies_the_same(tmp_path,
+                                                                            monkeypatch):
+    """``gcs fly`` as the process sets ``OPENBLAS_NUM_THREADS=1`` before numpy loads (unless the
+    user set a BLAS thread count): no OpenBLAS worker threads, and the same metrics as the
+    in-process flight (the reference, OpenBLAS with its default threads)."""
+    import os
+    import subprocess
+    import sys
+
+    from gcs.cli import BLAS_THREAD_VARIABLES, _single_thread_blas
+
+    for name in BLAS_THREAD_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    assert not _single_thread_blas(["gcs", "sweep", "x"]) and not _single_thread_blas(["gcs"])
+    assert "OPENBLAS_NUM_THREADS" not in os.environ
+    monkeypatch.setenv("OMP_NUM_THREADS", "2")
+    assert not _single_thread_blas(["gcs", "fly", "x"])
+    assert os.environ.get("OPENBLAS_NUM_THREADS") is None
+    monkeypatch.delenv("OMP_NUM_THREADS")
+    assert _single_thread_blas(["gcs", "fly", "x"])
+    assert os.environ["OPENBLAS_NUM_THREADS"] == "1"
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS")
+
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, PYTHONPATH=str(root))
+    code = ("import os, sys, threading\nfrom gcs.cli import main\n"
+            "import atexit\n"
+            "atexit.register(lambda: print(os.environ.get('OPENBLAS_NUM_THREADS'),"
+            " len(os.listdir('/proc/self/task')), threading.active_count(), file=sys.stderr))\n"
+            "sys.exit(main())\n")
+    done = subprocess.run([sys.executable, "-c", code, "fly", SHORT, "--json", "--quiet",
+                           "--no-zenoh", "--plots", "none", "--no-replay", "--out",
+                           str(tmp_path / "run")],
+                          capture_output=True, text=True, env=env, cwd=root, timeout=300)
+    assert done.returncode == 0, done.stderr
+    blas, tasks, python_threads = done.stderr.strip().splitlines()[-1].split()
+    assert blas == "1" and python_threads == "1"
+    assert int(tasks) <= 2  # the main thread (and jemalloc's, if pyarrow started it)
+    ours = json.loads(done.stdout.strip().splitlines()[-1])
+    reference = fly(FlyOptions(mission=SHORT, write_records=False)).metrics
+    for d in (ours, reference):
+        for name in WALL_CLOCK_FIELDS:
+            d.pop(name, None)
+    assert ours == reference

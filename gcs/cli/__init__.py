@@ -19,11 +19,33 @@ import os
 import sys
 import threading
 
-import typer
+#: the variables OpenBLAS reads for its thread count (in this order)
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
 
-from core.errors import BAD_INPUT_ERRORS
-from gcs import errors as gcs_errors
-from gcs.cli import fly
+
+def _single_thread_blas(argv: list[str]) -> bool:
+    """A ``gcs fly`` process (``argv[1] == "fly"``) loads numpy's and scipy's OpenBLAS with one
+    thread (``OPENBLAS_NUM_THREADS=1``) unless the user set one of
+    ``BLAS_THREAD_VARIABLES``.  Each library otherwise starts a worker thread per extra core
+    when it is loaded, which spins ~0.1 s of CPU waiting for work that never comes: the
+    flight's BLAS calls are 3- and 4-vectors, which OpenBLAS runs on the calling thread
+    whatever the count (``ddot`` below 10 000 elements, ``dgemv`` below 9 216), so the numbers
+    are the same; on two cores those threads took 0.17-0.26 s of CPU from the process
+    (docs/BENCHMARKS.md, "Issue 10, item 5: session 5").  Must run before numpy is imported;
+    the process's children (the plots, the replay) inherit the variable."""
+    if argv[1:2] != ["fly"] or any(v in os.environ for v in BLAS_THREAD_VARIABLES):
+        return False
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+    return True
+
+
+_single_thread_blas(sys.argv)  # before the imports below bring numpy in
+
+import typer  # noqa: E402
+
+from core.errors import BAD_INPUT_ERRORS  # noqa: E402
+from gcs import errors as gcs_errors  # noqa: E402
+from gcs.cli import fly  # noqa: E402
 
 _APP_SETTINGS = dict(
     name="gcs",
