@@ -69,7 +69,14 @@ class _Loader(importlib.abc.Loader):
 
 def preload() -> bool:
     """Load ``scipy.linalg.cython_blas`` without ``scipy.linalg``; False if it was not done
-    (already loaded, ``scipy.linalg`` already imported, or any failure)."""
+    (already loaded, ``scipy.linalg`` already imported, or any failure).
+
+    Also installs :mod:`sitl_plant.cache_load` (cached kernels loaded without numba's registry
+    refresh), which must be in place before the same first dispatch: called from here,
+    ``sitl_plant/kernels.py`` (whose source stamps numba's cache) stays as it was."""
+    from sitl_plant import cache_load
+
+    cache_load.install()
     if NAME in sys.modules or PACKAGE in sys.modules:
         return False
     try:

@@ -10,6 +10,7 @@ What the loading itself needs is already there or done here: the target context'
 ``init()`` (the code generator, numba's C helpers and the C math functions in LLVM's symbol
 table) runs when the context is made; the NRT's symbols (kernels that allocate arrays) are
 registered by ``rtsys.initialize``, which :func:`install`'s ``load_overload`` calls first.
+``sitl_plant.blas_probe.preload()`` (the kernels' import) installs it.
 Everything that compiles refreshes the context itself (numba's ``CompilerBase.__init__``, and
 ``BaseContext.get_function`` on a first miss), so a cache miss, a new signature or any other
 jitted function compiles exactly as before.  The registries only add implementations for the

@@ -25,10 +25,9 @@ import numpy as np
 from numba import njit, prange
 
 from core.vehicle import VehicleParams
-from sitl_plant import blas_probe, cache_load
+from sitl_plant import blas_probe
 
 blas_probe.preload()  # before numba's first dispatch (sitl_plant/blas_probe.py)
-cache_load.install()  # cached kernels load without numba's registry refresh (its docstring)
 
 # Packed parameter layout (indices are module constants, which numba folds in).
 _PARAM_NAMES = (
