@@ -58,6 +58,12 @@ class Fleet:
         #: the volts arrays copied into ``_u`` (the same array again: the row already holds it)
         self._volts: list[np.ndarray | None] = [None] * n
         self._ticks = 0
+        # the batch kernel's first call loads its machine code from numba's cache (and the
+        # numba modules that code refers to, ~0.07 s): made here, with the set-up, on copies
+        # of the batch and no step, rather than at the flight's first tick (the same types,
+        # so the same overload; nothing of the fleet is touched)
+        kernels.step_batch(self._x.copy(), self._u.copy(), self._w.copy(), self._p.copy(),
+                           self.physics_dt_s, 0 * self.substeps, self._is_full)
 
     def __len__(self) -> int:
         return len(self.vehicles)

@@ -60,3 +60,24 @@ def test_that_a_new_jitted_function_compiles_after_a_cache_loaded_kernel():
         print(f(np.arange(3.0), 4))
     """)
     assert out == "(30.0, '4')"
+
+
+def test_that_a_fleet_loads_the_batch_kernel_its_flight_calls():
+    """``Fleet()`` makes the batch kernel's first call (no step, on copies): the flight then
+    calls the same overload (one signature, no cache miss) and the state is untouched."""
+    out = _run("""
+        import numpy as np
+        from core.vehicle import load_vehicle
+        from sitl_plant import kernels
+        from sitl_plant.fleet import Fleet
+        from sitl_plant.vehicle import Vehicle
+        k = kernels._step_batch_full_serial
+        v = Vehicle(load_vehicle())
+        x0 = v.plant.x.copy()
+        fleet = Fleet([v])
+        made = len(k.signatures)
+        assert np.array_equal(v.plant.x, x0) and not fleet._x.any()
+        fleet.advance(0.1)
+        print(made, len(k.signatures), sum(k.stats.cache_misses.values()))
+    """)
+    assert out == "1 1 0"
