@@ -41,6 +41,9 @@ from fnn.loops import GROUPS, LOOPS, ONBOARD_GROUP, ONBOARD_LOOPS
 log = logging.getLogger(__name__)
 
 DEFAULT_WEIGHTS = config_path("fnn", "default_controller.npz")
+#: the networks imitating the linear teacher (``gcs train --imitation``): the closed-loop
+#: training's start, the default until session 5 (the ablation's ``fnn-imitation`` rows)
+IMITATION_WEIGHTS = config_path("fnn", "imitation_controller.npz")
 WEIGHTS_FORMAT = "fnn-gcs/fnn-hierarchy-v1"
 ADAPTED_KEY = "adapt__integral_weights"
 #: a closed-loop-trained weights file keeps the surfaces its networks realise: (7 loops, 6)
@@ -236,7 +239,8 @@ class FnnOnboard:
         raise TypeError(f"unknown target {type(target).__name__}")
 
 
-__all__ = ["DEFAULT_WEIGHTS", "FnnFlightController", "FnnOnboard", "WeightsFileError",
+__all__ = ["DEFAULT_WEIGHTS", "IMITATION_WEIGHTS", "FnnFlightController", "FnnOnboard",
+           "WeightsFileError",
            "default_weights_available", "load_weights", "make_fnn_controller",
            "make_teacher_controller", "shipped_surfaces", "surfaces_from_file",
            "SURFACE_FIELDS", "SURFACE_KEY"]

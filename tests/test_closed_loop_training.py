@@ -26,7 +26,6 @@ from fnn.tuning import (
     PidParametrisation,
     centred_ranks,
     fit_networks,
-    fnn_margins,
     min_margin,
     pid_margins,
 )
@@ -170,19 +169,16 @@ def test_that_the_shipped_pid_tuned_meets_the_margin_constraint():
     assert min_margin(m) >= MIN_PHASE_MARGIN_DEG
 
 
-def test_that_the_closed_loop_fnn_meets_the_margin_constraint_and_the_teacher_does_not():
-    """The closed-loop-trained networks meet the constraint; the teacher, and the default
-    networks imitating it, do not (docs/RESULTS.md)."""
-    from core.resources import config_path
-    from fnn.flight import load_weights
-    from gcs.studies.ablation import CLOSED_LOOP_WEIGHTS, controller_margins
+def test_that_the_shipped_fnn_meets_the_margin_constraint_and_the_teacher_does_not():
+    """The shipped (closed-loop-trained) networks meet the constraint, static and over the
+    adaptation's box; the teacher, and the networks imitating it, do not (docs/RESULTS.md)."""
+    from gcs.studies.ablation import controller_margins
 
-    groups, _ = load_weights(config_path("fnn", CLOSED_LOOP_WEIGHTS))
-    assert min_margin(fnn_margins(groups, load_config(), load_vehicle())) \
-        >= MIN_PHASE_MARGIN_DEG
     m = controller_margins()
-    assert min_margin(m["teacher"]) < MIN_PHASE_MARGIN_DEG
-    assert min_margin(m["fnn"]) < MIN_PHASE_MARGIN_DEG
+    for row in ("fnn", "fnn-static", "pid-tuned"):
+        assert min_margin(m[row]) >= MIN_PHASE_MARGIN_DEG, row
+    for row in ("teacher", "fnn-imitation", "fnn-imitation-static"):
+        assert min_margin(m[row]) < MIN_PHASE_MARGIN_DEG, row
 
 
 def test_that_the_linear_margins_see_the_pid_parametrisation_start_as_the_shipped_pid():

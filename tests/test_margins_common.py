@@ -60,7 +60,7 @@ def test_that_the_cascades_link_loops_are_the_product_of_its_stages(file, mode):
     assert _close(1 + link["link_vertical"], vertical) < 1e-9
 
 
-@pytest.mark.parametrize("file", ["default_controller.npz", "closed_loop_controller.npz"])
+@pytest.mark.parametrize("file", ["default_controller.npz", "imitation_controller.npz"])
 @pytest.mark.parametrize("mode", list(ControlMode))
 def test_that_the_hierarchys_link_loops_are_the_product_of_its_stages(file, mode):
     gains = hierarchy_gains(load_weights(config_path("fnn", file))[0])
@@ -115,7 +115,7 @@ def test_that_four_adaptation_settings_bound_the_margins_of_every_corner_of_the_
     from fnn.tuning import surface_margins
 
     cfg = load_config()
-    gains = hierarchy_gains(load_weights(config_path("fnn", "closed_loop_controller.npz"))[0])
+    gains = hierarchy_gains(load_weights(config_path("fnn", "default_controller.npz"))[0])
     ad = replace(AdaptationConfig.from_dict(cfg.adaptation), w_max=3.0)
     names = [LOOPS[i] for i in ad.loops]
     assert set(names) == {"north", "east", "down", "throttle"}

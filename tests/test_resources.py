@@ -28,7 +28,7 @@ def test_that_a_folder_lists_the_names_of_its_files():
     assert resources.config_names("links") == sorted(
         p.stem for p in (REPO / "configs" / "links").glob("*.yaml"))
     assert resources.config_names("fnn", ".npz") == [
-        "closed_loop_controller", "compensation_2_30_1", "default_controller"]
+        "compensation_2_30_1", "default_controller", "imitation_controller"]
     assert resources.config_names("no-such-folder") == []
 
 

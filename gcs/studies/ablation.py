@@ -27,19 +27,19 @@ import numpy as np
 
 from gcs.studies.eval_fnn import APPENDIX_E, CHAPTER_8, replace_section
 
-CONTROLLERS = ("pid", "pid-tuned", "teacher", "fnn-static", "fnn", "fnn-cl-static", "fnn-cl")
-#: the closed-loop-trained networks (``gcs train``), flown from their weights file: not the
-#: shipped default (docs/RESULTS.md says why)
-CLOSED_LOOP_WEIGHTS = "closed_loop_controller.npz"
-#: a row of the ablation -> (``--controller``, FlyOptions overrides)
+CONTROLLERS = ("pid", "pid-tuned", "teacher", "fnn-static", "fnn", "fnn-imitation-static",
+               "fnn-imitation")
+#: ``fnn`` / ``fnn-static`` fly the shipped default, the closed-loop-trained networks
+#: (``gcs train``); ``fnn-imitation*`` the networks imitating the teacher (the training's
+#: start, the default before session 5), flown from their weights file
 
 
 def controller_options(label: str) -> tuple[str, dict]:
-    if label.startswith("fnn-cl"):
-        from core.resources import config_path
+    """A row of the ablation -> (``--controller``, FlyOptions overrides)."""
+    if label.startswith("fnn-imitation"):
+        from fnn.flight import IMITATION_WEIGHTS
 
-        return label.replace("-cl", ""), {"controller_file": config_path("fnn",
-                                                                          CLOSED_LOOP_WEIGHTS)}
+        return label.replace("-imitation", ""), {"controller_file": IMITATION_WEIGHTS}
     return label, {}
 MODES = ("offboard-motors", "offboard-attitude")
 BASELINE = "pid-tuned"
@@ -133,7 +133,7 @@ def controller_margins() -> dict[str, dict[str, dict[str, float]]]:
     """``{controller: {mode: {loop: PM deg}}}`` at the nominal 40 ms round trip."""
     from core.vehicle import load_vehicle
     from fnn.adaptation import AdaptationConfig
-    from fnn.flight import DEFAULT_WEIGHTS, load_weights
+    from fnn.flight import DEFAULT_WEIGHTS, IMITATION_WEIGHTS, load_weights
     from fnn.hierarchy import load_config
     from fnn.pid import DEFAULT_TUNED_PID_CONFIG, load_pid_config
     from fnn.tuning import fnn_margins, pid_margins, surface_margins
@@ -152,13 +152,9 @@ def controller_margins() -> dict[str, dict[str, dict[str, float]]]:
     groups, _ = load_weights(DEFAULT_WEIGHTS)
     out["fnn-static"] = fnn_margins(groups, cfg, params)
     out["fnn"] = fnn_margins(groups, cfg, params, adaptation=adaptation)
-    from core.resources import config_path
-
-    cl = config_path("fnn", CLOSED_LOOP_WEIGHTS)
-    if cl.is_file():
-        groups = load_weights(cl)[0]
-        out["fnn-cl-static"] = fnn_margins(groups, cfg, params)
-        out["fnn-cl"] = fnn_margins(groups, cfg, params, adaptation=adaptation)
+    groups = load_weights(IMITATION_WEIGHTS)[0]
+    out["fnn-imitation-static"] = fnn_margins(groups, cfg, params)
+    out["fnn-imitation"] = fnn_margins(groups, cfg, params, adaptation=adaptation)
     return out
 
 
@@ -271,14 +267,14 @@ def tracking(r: dict) -> float | None:
 
 
 def verdicts(res: dict) -> list[tuple[str, bool, str]]:
-    """The issue's targets, for the shipped networks (``fnn``) and the closed-loop-trained
-    ones (``fnn-cl``), each (what, met, measured)."""
+    """The issue's targets, for the shipped (closed-loop-trained) networks (``fnn``) and, for
+    comparison, the imitation ones (``fnn-imitation``), each (what, met, measured)."""
     out = []
     windy_m = res["windy"]
     cs = res["controllers"]
     lat = res.get("latency", {})
     rob = res.get("robustness", {})
-    for fnn, static in (("fnn", "fnn-static"), ("fnn-cl", "fnn-cl-static")):
+    for fnn, static in (("fnn", "fnn-static"), ("fnn-imitation", "fnn-imitation-static")):
         if fnn not in cs:
             continue
         for mode in res["modes"]:
