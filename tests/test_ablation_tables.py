@@ -50,3 +50,20 @@ def test_that_a_merged_run_keeps_integer_seeds_for_every_controller():
         assert all(set(v) == {0, 1, 2} for v in per_c.values())
     md = results_markdown(merged, "gcs eval --seeds 3")
     assert "| pid-tuned | 20.00 | 20.00 | 21.50 |" in md
+
+
+def test_that_relabelled_rows_carry_their_flights_and_swap_names():
+    from gcs.studies.ablation import relabel_rows
+
+    res = _res()
+    res["robustness"] = {"case": {"fnn": {"completed": True}, "pid-tuned": {"completed": False}}}
+    out = relabel_rows(res, {"fnn": "fnn-imitation", "pid-tuned": "fnn"})
+    mode = out["flights"]["offboard-motors"]
+    assert mode["a"]["fnn-imitation"] == res["flights"]["offboard-motors"]["a"]["fnn"]
+    assert mode["a"]["fnn"] == res["flights"]["offboard-motors"]["a"]["pid-tuned"]
+    assert "pid-tuned" not in mode["a"] and set(mode["a"]["fnn"]) == {0, 1, 2}
+    assert out["robustness"]["case"] == {"fnn-imitation": {"completed": True},
+                                         "fnn": {"completed": False}}
+    assert out["controllers"] == ["fnn", "fnn-imitation"]
+    with pytest.raises(ValueError, match="not a row"):
+        relabel_rows(res, {"fnn": "fnn-cl"})

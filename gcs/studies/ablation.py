@@ -210,6 +210,31 @@ def merge_results(old: dict, new: dict) -> dict:
     return out
 
 
+def relabel_rows(res: dict, mapping: dict[str, str]) -> dict:
+    """``res`` with rows renamed (``{old: new}``, applied at once, so rows may swap names):
+    the flights, robustness cases and latency limits move with their label; the margins are
+    recomputed for the present files.  For a change of what a label flies whose flights were
+    already made under another label (session 5: the closed-loop networks became the default,
+    ``fnn-cl`` -> ``fnn``, the old ``fnn`` -> ``fnn-imitation``); unknown labels are refused."""
+    bad = [n for n in mapping.values() if n not in CONTROLLERS]
+    if bad:
+        raise ValueError(f"relabel: {bad[0]!r} is not a row of the ablation")
+
+    def rename(per_c: dict) -> dict:
+        return {mapping.get(c, c): v for c, v in per_c.items()}
+
+    out = _int_keys(json.loads(json.dumps(res)))
+    for per_m in out["flights"].values():
+        for m in per_m:
+            per_m[m] = rename(per_m[m])
+    out["robustness"] = {case: rename(per_c) for case, per_c in out.get("robustness", {}).items()}
+    out["latency"] = {mode: rename(per_c) for mode, per_c in out.get("latency", {}).items()}
+    present = {mapping.get(c, c) for c in out["controllers"]}
+    out["controllers"] = [c for c in CONTROLLERS if c in present]
+    out["margins"] = controller_margins()
+    return out
+
+
 def _int_keys(res: dict) -> dict:
     """JSON turned the seeds' and latencies' keys into strings: back to ints."""
     for per_m in res["flights"].values():
@@ -475,7 +500,7 @@ def write_results(res: dict, path: Path, command: str) -> None:
 
 
 __all__ = ["CONTROLLERS", "ROBUSTNESS", "evaluation_missions", "mean_ci", "paired",
-           "results_markdown", "run_ablation", "verdicts", "write_results"]
+           "relabel_rows", "results_markdown", "run_ablation", "verdicts", "write_results"]
 
 
 def surface_figure(path: Path, weights_file: Path | None = None) -> Path:
