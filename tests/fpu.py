@@ -60,3 +60,16 @@ def kernel_sums_are_numpys() -> bool:
     """True on a machine whose numpy sums as the kernel does (the behaviour pin's)."""
     return all(np.array_equal(kernel_sums(a, q, r), numpy_sums(a, q, r))
                for a, q, r in sample(500))
+
+
+def as_pinned(pinned: dict) -> dict:
+    """What a flight's metrics must equal: ``pinned`` itself where numpy sums as the kernel does
+    (bit for bit), else ``pinned`` with its floats to 1e-9 relative (the ulp differences of
+    another BLAS order; ~1e-12 seen)."""
+    if kernel_sums_are_numpys():
+        return pinned
+    import pytest
+
+    return {k: pytest.approx(v, rel=1e-9, abs=1e-12)
+            if isinstance(v, float) and not isinstance(v, bool) else v
+            for k, v in pinned.items()}

@@ -22,6 +22,7 @@ import sysconfig
 import zipfile
 from pathlib import Path
 
+import fpu
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
@@ -121,7 +122,7 @@ def test_that_the_installed_wheel_flies_thesis_no_wind_from_another_folder(wheel
     gcs = venv / "bin" / "gcs"
 
     first = _run([gcs, "fly", "thesis-no-wind", "--no-zenoh", "--out", tmp_path / "a"], cwd=cwd)
-    assert _metrics(tmp_path / "a") == PIN["thesis-no-wind/pid/offboard-motors"]
+    assert _metrics(tmp_path / "a") == fpu.as_pinned(PIN["thesis-no-wind/pid/offboard-motors"])
     assert json.loads((tmp_path / "a" / "metrics.json").read_text())["metrics"]["completed"]
     # a fresh install compiles the plant kernels and says so, once; the next run loads them
     assert first.stderr.count(NOTICE) == 1, first.stderr
