@@ -122,7 +122,8 @@ def fnn_loop_open_responses(mode: str, gains: Mapping[str, np.ndarray], config: 
 
 def fnn_actuator_open_responses(mode: str, gains: Mapping[str, np.ndarray],
                                 config: HierarchyConfig, params: VehicleParams,
-                                delay_s: float = 0.0, motor_lag: bool = True, w: np.ndarray = _W
+                                delay_s: float = 0.0, motor_lag: bool = True, w: np.ndarray = _W,
+                                stages: Mapping[str, np.ndarray] | None = None
                                 ) -> dict[str, np.ndarray]:
     """``{"link_lateral", "link_vertical"}``: the hierarchy broken at the link's input with
     every other loop closed -- the break points the margin constraint shares with the PID
@@ -138,9 +139,9 @@ def fnn_actuator_open_responses(mode: str, gains: Mapping[str, np.ndarray],
     offboard-attitude, lateral (the attitude set-point, the on-board attitude loop closed):
     the north network's loop itself, ``P T_att delay / s^2``.  Vertical (the collective,
     throttle ``C_t`` on the up-velocity error, the down network ``P_d`` on the altitude error):
-    ``L = C_t (1 + P_d / s) lag delay / s``.
+    ``L = C_t (1 + P_d / s) lag delay / s``.  ``stages``: ``fnn_loop_open_responses`` of the
+    same arguments when the caller has them already (offboard-attitude's lateral loop is one).
     """
-    resp = fnn_loop_open_responses(mode, gains, config, params, delay_s, motor_lag, w)
     s = 1j * w
     tau = config.motor_tau_c_s if mode == ControlMode.OFFBOARD_MOTORS \
         else config.onboard_config().motor_tau_c_s
@@ -153,7 +154,9 @@ def fnn_actuator_open_responses(mode: str, gains: Mapping[str, np.ndarray],
         lateral = ((kpa + kia / s) * (1.0 + p_h / s**2) + kda * s) * lag * d_ground / s**2
         d_vert = d_ground
     else:
-        lateral = resp["position_horizontal"]
+        if stages is None:
+            stages = fnn_loop_open_responses(mode, gains, config, params, delay_s, motor_lag, w)
+        lateral = stages["position_horizontal"]
         d_vert = d_ground * np.exp(-s * 0.5 / config.onboard_rate_hz)
     kpd, kdd, kid = gains["down"]
     vertical = _pid(gains["throttle"], s, config.rate_derivative_filter_s) \

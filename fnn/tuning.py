@@ -332,6 +332,16 @@ def adaptation_corners(adaptation) -> list[dict[str, float]]:
     return out
 
 
+def surface_gains(cfg: HierarchyConfig) -> dict[str, np.ndarray]:
+    """``{loop: (k_p, k_d, k_i)}`` of a configuration's laws at rest (the teacher's, or a
+    tuned surface's), the on-board ones as ``onboard_<loop>``: what ``surface_margins`` takes
+    (the networks fitted to them reproduce these as their Jacobians, ``fnn.linear``)."""
+    gains = {n: np.array([s.kp, s.kd, s.ki]) for n, s in cfg.loops.items()}
+    gains.update({f"onboard_{n}": np.array([s.kp, s.kd, s.ki])
+                  for n, s in cfg.onboard_loops.items()})
+    return gains
+
+
 def surface_margins(gains: dict[str, np.ndarray], cfg: HierarchyConfig, params: VehicleParams,
                     delay_s: float = NOMINAL_ROUND_TRIP_S, w: np.ndarray | None = None,
                     ground_only: bool = False, adaptation=None) -> dict[str, dict[str, float]]:
@@ -356,7 +366,8 @@ def surface_margins(gains: dict[str, np.ndarray], cfg: HierarchyConfig, params: 
             if mode == ControlMode.OFFBOARD_ATTITUDE and "onboard_roll" not in g:
                 continue
             resp = dict(fnn_loop_open_responses(mode, g, cfg, params, delay_s, w=w))
-            resp.update(fnn_actuator_open_responses(mode, g, cfg, params, delay_s, w=w))
+            resp.update(fnn_actuator_open_responses(mode, g, cfg, params, delay_s, w=w,
+                                                    stages=resp))
             m = out.setdefault(str(mode), {})
             for k, v in resp.items():
                 if ground_only and k.startswith("onboard"):

@@ -63,7 +63,7 @@ class Fleet:
         # of the batch and no step, rather than at the flight's first tick (the same types,
         # so the same overload; nothing of the fleet is touched)
         kernels.step_batch(self._x.copy(), self._u.copy(), self._w.copy(), self._p.copy(),
-                           self.physics_dt_s, 0 * self.substeps, self._is_full)
+                           self.physics_dt_s, 0, self._is_full)
 
     def __len__(self) -> int:
         return len(self.vehicles)

@@ -23,6 +23,7 @@ from fnn.flight import DEFAULT_WEIGHTS, load_weights
 from fnn.hierarchy import load_config
 from fnn.linear import fnn_actuator_open_responses, fnn_loop_open_responses, hierarchy_gains
 from fnn.pid import (
+    ACTUATOR_LOOPS,
     DEFAULT_TUNED_PID_CONFIG,
     _margins,
     actuator_open_responses,
@@ -50,6 +51,7 @@ def test_that_the_cascades_link_loops_are_the_product_of_its_stages(file, mode):
         gains, inner = cfg.offboard_attitude, cfg.onboard
     stages = loop_open_responses(gains, PARAMS, DELAY_S, inner=inner, w=W)
     link = actuator_open_responses(gains, PARAMS, DELAY_S, inner=inner, w=W)
+    assert tuple(link) == ACTUATOR_LOOPS
     if inner is None:
         lateral = ((1 + stages["rate_roll_pitch"]) * (1 + stages["attitude_roll_pitch"])
                    * (1 + stages["velocity_horizontal"]) * (1 + stages["position_horizontal"]))
@@ -101,7 +103,7 @@ def test_that_the_constraint_sees_the_link_break_points_of_both_families():
     fm = fnn_margins(load_weights(DEFAULT_WEIGHTS)[0], load_config(), PARAMS)
     for m in (pm, fm):
         for mode in ControlMode:
-            assert {"link_lateral", "link_vertical"} <= set(m[str(mode)])
+            assert set(ACTUATOR_LOOPS) <= set(m[str(mode)])
 
 
 def test_that_four_adaptation_settings_bound_the_margins_of_every_corner_of_the_box():

@@ -136,17 +136,14 @@ def controller_margins() -> dict[str, dict[str, dict[str, float]]]:
     from fnn.flight import DEFAULT_WEIGHTS, IMITATION_WEIGHTS, load_weights
     from fnn.hierarchy import load_config
     from fnn.pid import DEFAULT_TUNED_PID_CONFIG, load_pid_config
-    from fnn.tuning import fnn_margins, pid_margins, surface_margins
+    from fnn.tuning import fnn_margins, pid_margins, surface_gains, surface_margins
 
     params = load_vehicle()
     cfg = load_config()
     out = {"pid": pid_margins(load_pid_config(), params)}
     if DEFAULT_TUNED_PID_CONFIG.is_file():
         out["pid-tuned"] = pid_margins(load_pid_config(DEFAULT_TUNED_PID_CONFIG), params)
-    gains = {n: np.array([s.kp, s.kd, s.ki]) for n, s in cfg.loops.items()}
-    gains.update({f"onboard_{n}": np.array([s.kp, s.kd, s.ki])
-                  for n, s in cfg.onboard_loops.items()})
-    out["teacher"] = surface_margins(gains, cfg, params)
+    out["teacher"] = surface_margins(surface_gains(cfg), cfg, params)
     # the adaptive rows over the integral weights' box (what the adaptation can reach)
     adaptation = AdaptationConfig.from_dict(cfg.adaptation)
     groups, _ = load_weights(DEFAULT_WEIGHTS)

@@ -43,6 +43,7 @@ from fnn.tuning import (
     fnn_margins,
     min_margin,
     pid_margins,
+    surface_gains,
     surface_margins,
 )
 
@@ -139,6 +140,10 @@ class Harness:
         self.rollouts += 1
         effort = math.sqrt(sum(steps) / len(steps)) if steps else 0.0
         return rollout_cost(m, effort), m
+
+    def close(self) -> None:
+        """Remove the mission files."""
+        self._dir.cleanup()
 
     def mean_cost(self, scenarios: list[Scenario], factory: Callable,
                   label: str = "pid-tuned") -> float:
@@ -237,10 +242,8 @@ class FnnCandidates:
         (default ``SEARCH_W``; the vehicle's on-board loops, not constrained, are skipped)."""
         w = SEARCH_W if w is None else w
         cfg = self.par.design(u)
-        gains = {n: np.array([s.kp, s.kd, s.ki]) for n, s in cfg.loops.items()}
-        gains.update({f"onboard_{n}": np.array([s.kp, s.kd, s.ki])
-                      for n, s in cfg.onboard_loops.items()})
-        return min_margin(surface_margins(gains, cfg, self.params, w=w, ground_only=True,
+        return min_margin(surface_margins(surface_gains(cfg), cfg, self.params, w=w,
+                                          ground_only=True,
                                           adaptation=self.adaptation))
 
 
@@ -276,8 +279,10 @@ def restore_feasibility(cands, margin_deg: float = MIN_PHASE_MARGIN_DEG + 5.0,
     return u
 
 
-#: the repair's target on the search grid: a little above the constraint, so that the
-#: candidate meets it on the full grid too (the two differ by < 1e-3 deg)
+#: the repair's target on the search figure (``margin``: the surfaces' own gains, every 8th
+#: frequency): a little above the constraint.  The judged figure (``build``: the full grid, for
+#: the hierarchy its fitted networks' Jacobians) can differ -- < 1e-3 deg for the PID, up to
+#: ~2 deg for the networks -- so ``repair`` checks it last
 REPAIR_MARGIN_DEG = MIN_PHASE_MARGIN_DEG + 0.1
 
 
@@ -370,7 +375,7 @@ class _Rollouts:
         if self._pool is not None:
             self._pool.shutdown()
         if self.harness is not None:
-            self.harness._dir.cleanup()
+            self.harness.close()
 
     def __enter__(self) -> _Rollouts:
         return self
