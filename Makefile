@@ -9,12 +9,17 @@ CORE := $(VENV)/.installed-core
 DEV := $(VENV)/.installed-dev
 BENCH := $(VENV)/.installed-bench
 SYSDEPS := $(VENV)/.installed-sysdeps
+# the plant kernels compiled ahead of time (sitl_plant/native.py): rebuilt when their sources
+# change; a flight without it (or with a stale one) runs numba's JIT kernels instead
+NATIVE := sitl_plant/_native.key
+NATIVE_SOURCES := $(addprefix sitl_plant/,kernels.py kernel_layout.py tick_kernel.py \
+  tick_layout.py native_build.py)
 # Debian packages the tests drive (tests/test_viz.py: headless Chromium for the Rerun web viewer,
 # ffmpeg for the MP4 replay, Xvfb for the replay window); root installs them, others via sudo
 SYSTEM_PACKAGES := chromium ffmpeg xvfb x11-utils
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: demo test lint eval bench clean
+.PHONY: demo test lint eval bench clean native
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -49,10 +54,16 @@ $(BENCH): pyproject.toml | $(PY)
 	$(COMPILE)
 	touch $@ $(CORE)
 
-demo: $(CORE)
+# ~1 min: numba compiles the kernels (its JIT cache warms too) and links them into a C extension
+$(NATIVE): $(NATIVE_SOURCES) | $(CORE)
+	$(PY) -m sitl_plant.native_build
+
+native: $(NATIVE)
+
+demo: $(CORE) $(NATIVE)
 	$(VENV)/bin/gcs demo
 
-test: $(DEV) $(SYSDEPS)
+test: $(DEV) $(SYSDEPS) $(NATIVE)
 	$(VENV)/bin/ruff check .
 	$(PY) -m pytest
 
@@ -66,10 +77,10 @@ eval: $(CORE)
 	$(VENV)/bin/gcs sweep configs/sweeps/latency-study.yaml --out runs/sweeps/latency-study --resume
 	$(VENV)/bin/gcs report runs/sweeps/latency-study
 
-bench: $(BENCH)
+bench: $(BENCH) $(NATIVE)
 	$(VENV)/bin/gcs bench plant --json
 	$(VENV)/bin/gcs bench fnn --json
 	$(VENV)/bin/gcs bench swarm --json
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache build *.egg-info
+	rm -rf $(VENV) runs .pytest_cache build *.egg-info sitl_plant/_native.*

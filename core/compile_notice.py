@@ -18,67 +18,49 @@ each compile's duration at DEBUG level.
 
 from __future__ import annotations
 
-import logging
 import sys
-import time
 from typing import TextIO
 
-from numba.core import event
-
-log = logging.getLogger(__name__)
-
-#: top-level package of a kernel -> (what to call the group, measured cold compile: fastest and
-#: slowest seconds)
-GROUPS: dict[str, tuple[str, float, float]] = {
-    "sitl_plant": ("the plant kernels", 15.0, 45.0),
-    "fnn": ("the controller kernels", 5.0, 20.0),
-}
+_requested: tuple[TextIO | None] | None = None
+_installed = None
 
 
-class CompileNotice(event.Listener):
-    """Says once per group when numba starts compiling the project's kernels."""
-
-    def __init__(self, stream: TextIO | None = None, groups=None) -> None:
-        self.stream = stream
-        self.groups = GROUPS if groups is None else groups
-        self.announced: set[str] = set()
-        self._depth = 0
-        self._started_s = 0.0
-        self._group: str | None = None
-
-    def _group_of(self, ev: event.Event) -> str | None:
-        dispatcher = (ev.data or {}).get("dispatcher")
-        module = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
-        top = module.split(".")[0]
-        return top if top in self.groups else None
-
-    def on_start(self, ev: event.Event) -> None:
-        self._depth += 1
-        if self._depth != 1:  # a kernel compiled while compiling its caller
-            return
-        self._group = self._group_of(ev)
-        self._started_s = time.perf_counter()  # wall time of a compile, not a simulation clock
-        if self._group is None or self._group in self.announced:
-            return
-        self.announced.add(self._group)
-        label, low_s, high_s = self.groups[self._group]
-        print(f"compiling {label} (first run, ~{low_s:.0f}-{high_s:.0f} s; cached for the next "
-              "runs)...", file=self.stream or sys.stderr, flush=True)
-
-    def on_end(self, ev: event.Event) -> None:
-        self._depth -= 1
-        if self._depth == 0 and self._group is not None:
-            log.debug("numba compiled %s in %.1f s", self._group,
-                      time.perf_counter() - self._started_s)
+def install(stream: TextIO | None = None) -> None:
+    """Ask for the notice (once per process): registered now if numba is loaded, else when a
+    kernel module loads it (:func:`kernels_imported`)."""
+    global _requested
+    if _requested is None:
+        _requested = (stream,)
+    if "numba" in sys.modules:
+        _register()
 
 
-_installed: CompileNotice | None = None
+def kernels_imported() -> None:
+    """Called by every module that defines numba kernels, after importing numba: registers the
+    notice if :func:`install` asked for it."""
+    if _requested is not None:
+        _register()
 
 
-def install(stream: TextIO | None = None) -> CompileNotice:
-    """Register the notice (once per process; later calls return the same listener)."""
+def installed():
+    """The registered listener (``core.compile_listener.CompileNotice``), or None."""
+    return _installed
+
+
+def _register() -> None:
     global _installed
     if _installed is None:
-        _installed = CompileNotice(stream)
+        from numba.core import event
+
+        from core.compile_listener import CompileNotice
+
+        _installed = CompileNotice(_requested[0])
         event.register("numba:compile", _installed)
-    return _installed
+
+
+def __getattr__(name: str):
+    if name == "CompileNotice":  # the listener class, from the module that imports numba
+        from core.compile_listener import CompileNotice
+
+        return CompileNotice
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -37,7 +37,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 _CONJ = np.array([1.0, -1.0, -1.0, -1.0])
 
@@ -295,18 +294,35 @@ def body_rates_to_euler_rates(euler_rad: np.ndarray, body_rates: np.ndarray) -> 
 
 
 # ---- compiled variants ------------------------------------------------------------------------
-euler_to_quat_nb = njit(cache=True)(euler_to_quat_scalar)
-quat_to_euler_nb = njit(cache=True)(quat_to_euler_scalar)
-attitude_error_nb = njit(cache=True)(attitude_error_scalar)
-thrust_attitude_nb = njit(cache=True)(thrust_attitude_scalar)
-wrap_pi_nb = njit(cache=True)(wrap_pi_scalar)
+#: ``<name>_nb`` -> the scalar function numba compiles; made on first access (PEP 562), so a
+#: process that uses none of them never imports numba (sitl_plant.native)
+_COMPILED = {
+    "euler_to_quat_nb": euler_to_quat_scalar,
+    "quat_to_euler_nb": quat_to_euler_scalar,
+    "attitude_error_nb": attitude_error_scalar,
+    "thrust_attitude_nb": thrust_attitude_scalar,
+    "wrap_pi_nb": wrap_pi_scalar,
+}
 
+
+def __getattr__(name: str):
+    scalar = _COMPILED.get(name)
+    if scalar is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    from numba import njit
+
+    from core import compile_notice
+
+    compile_notice.kernels_imported()
+    compiled = globals()[name] = njit(cache=True)(scalar)
+    return compiled
+
+#: the ``_nb`` variants are not in ``__all__``: a star import would compile them
 __all__ = [
-    "attitude_error", "attitude_error_nb", "attitude_error_scalar", "body_rates_to_euler_rates",
-    "euler_rates_to_body_rates", "euler_to_matrix", "euler_to_quat", "euler_to_quat_nb",
-    "euler_to_quat_scalar", "matrix_to_euler", "matrix_to_quat", "quat_angle_between",
-    "quat_conjugate", "quat_multiply", "quat_to_euler", "quat_to_euler_nb",
-    "quat_to_euler_scalar", "quat_to_matrix", "quat_to_matrix_normalised",
-    "thrust_attitude_nb", "thrust_attitude_scalar", "tilt_rad", "wrap_pi", "wrap_pi_nb",
+    "attitude_error", "attitude_error_scalar", "body_rates_to_euler_rates",
+    "euler_rates_to_body_rates", "euler_to_matrix", "euler_to_quat", "euler_to_quat_scalar",
+    "matrix_to_euler", "matrix_to_quat", "quat_angle_between", "quat_conjugate",
+    "quat_multiply", "quat_to_euler", "quat_to_euler_scalar", "quat_to_matrix",
+    "quat_to_matrix_normalised", "thrust_attitude_scalar", "tilt_rad", "wrap_pi",
     "wrap_pi_scalar",
 ]

@@ -33,8 +33,11 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from core import compile_notice
 from fnn.fuzzy_infer import FuzzyAdjuster
 from fnn.loops import LOOPS
+
+compile_notice.kernels_imported()  # a first run's compile says so (core/compile_notice.py)
 
 
 @njit(cache=True)

@@ -35,6 +35,7 @@ import numpy as np
 from numba import njit
 from pydantic import BaseModel, ConfigDict, Field
 
+from core import compile_notice
 from core.config import NonNegativeFloat as NonNeg
 from core.config import PositiveFloat as Pos
 from core.config import read_yaml, validate
@@ -66,6 +67,8 @@ from fnn.mixer import (
     thrust_newtons_from_norm,
     thrust_norm_from_newtons,
 )
+
+compile_notice.kernels_imported()  # a first run's compile says so (core/compile_notice.py)
 
 DEFAULT_CONFIG = config_path("fnn", "controller.yaml")
 

@@ -17,7 +17,7 @@ from collections.abc import Iterator, Sequence
 
 import numpy as np
 
-from sitl_plant import kernels
+from sitl_plant import native
 from sitl_plant.errors import PlantConfigError
 from sitl_plant.vehicle import Vehicle
 
@@ -62,7 +62,7 @@ class Fleet:
         # numba modules that code refers to, ~0.07 s): made here, with the set-up, on copies
         # of the batch and no step, rather than at the flight's first tick (the same types,
         # so the same overload; nothing of the fleet is touched)
-        kernels.step_batch(self._x.copy(), self._u.copy(), self._w.copy(), self._p.copy(),
+        native.step_batch(self._x.copy(), self._u.copy(), self._w.copy(), self._p.copy(),
                            self.physics_dt_s, 0, self._is_full)
 
     def __len__(self) -> int:
@@ -109,7 +109,7 @@ class Fleet:
             if row is not packed[i]:  # rebuilt with the plant (never written in place)
                 p[i] = row
                 packed[i] = row
-        kernels.step_batch(x, u, w, p, self.physics_dt_s, self.substeps, self._is_full)
+        native.step_batch(x, u, w, p, self.physics_dt_s, self.substeps, self._is_full)
         dt = self.substeps * self.physics_dt_s
         for i, v in enumerate(self.vehicles):
             v.plant.x[:] = x[i]

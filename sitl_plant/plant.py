@@ -13,7 +13,7 @@ import numpy as np
 
 from core.modes import PlantModel as PlantModelName
 from core.vehicle import VehicleParams
-from sitl_plant import kernels
+from sitl_plant import kernel_layout, native
 from sitl_plant.errors import PlantConfigError
 from sitl_plant.full import FullModel
 from sitl_plant.model import PlantModel, Truth
@@ -50,7 +50,7 @@ class Plant:
         if self.dt_s <= 0:
             raise PlantConfigError(f"dt_s must be > 0, got {self.dt_s}", "dt_s")
         thesis_drag = bool(getattr(self.model, "with_drag", False))
-        self._packed = kernels.pack_params(self.params, thesis_drag=thesis_drag)
+        self._packed = kernel_layout.pack_params(self.params, thesis_drag=thesis_drag)
         self._is_full = self.model.name == PlantModelName.FULL
         self.x = np.array(self.x, dtype=np.float64, order="C", copy=True)  # never alias
         if self.x.ndim == 2:
@@ -68,12 +68,12 @@ class Plant:
             u = np.ascontiguousarray(np.broadcast_to(u, (n, 4)))
             w = np.zeros((n, 3)) if wind_ned_mps is None else wind_ned_mps
             w = np.ascontiguousarray(np.broadcast_to(np.asarray(w, dtype=np.float64), (n, 3)))
-            kernels.step_batch(
+            native.step_batch(
                 self.x, u, w, self._packed_batch, self.dt_s, n_steps, self._is_full
             )
         else:
             w = np.zeros(3) if wind_ned_mps is None else np.asarray(wind_ned_mps, np.float64)
-            kernels.step_n(self.x, u, np.ascontiguousarray(w), self._packed, self.dt_s,
+            native.step_n(self.x, u, np.ascontiguousarray(w), self._packed, self.dt_s,
                            n_steps, self._is_full)
         self.t_s += n_steps * self.dt_s
 

@@ -50,7 +50,7 @@ from core.setpoints import MotorTarget
 from core.vehicle import VehicleParams
 from links import mavlink as mv
 from links.signing_state import SigningState
-from sitl_plant import kernels, tick_kernel
+from sitl_plant import kernel_layout, tick_layout
 from sitl_plant.errors import PlantConfigError
 from sitl_plant.firmware import guard
 from sitl_plant.firmware.commander import (
@@ -367,7 +367,7 @@ class Vehicle:
             self.estimator = self.sensors.estimator
             # every reading exists from t = 0, the estimator starts on them
             _, self._truth = self.sensors.run(self.plant.x, self.volts, self.t_s,
-                                              tick_kernel.MODE_NO_GUARD)
+                                              tick_layout.MODE_NO_GUARD)
         else:
             self.sensors = SensorSuite(imu, mocap, motor, battery, params, self.rng,
                                        self._truth.velocity_ned_mps)
@@ -601,7 +601,7 @@ class Vehicle:
         """The plant's parameters packed for ``sitl_plant.kernels`` (rebuilt with the plant)."""
         if self._packed_plant is not self.plant:
             drag = bool(getattr(self.plant.model, "with_drag", False))
-            self._packed = kernels.pack_params(self.plant.params, thesis_drag=drag)
+            self._packed = kernel_layout.pack_params(self.plant.params, thesis_drag=drag)
             self._packed_plant = self.plant
         return self._packed
 
@@ -630,11 +630,11 @@ class Vehicle:
             volts = self.volts
             if volts.dtype != np.float64:
                 self.volts = volts.astype(np.float64)
-            code, truth = self.sensors.run(self.plant.x, self.volts, t, tick_kernel.MODE_TICK)
+            code, truth = self.sensors.run(self.plant.x, self.volts, t, tick_layout.MODE_TICK)
             if code:
-                self._state_fault(tick_kernel.GUARD_REASONS[code])
+                self._state_fault(tick_layout.GUARD_REASONS[code])
                 _, truth = self.sensors.run(self.plant.x, self.volts, t,
-                                            tick_kernel.MODE_NO_GUARD)
+                                            tick_layout.MODE_NO_GUARD)
             self._truth = truth
             self.gps_telemetry.sample(t, truth)
             self.telemetry.tick(t)

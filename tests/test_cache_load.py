@@ -1,11 +1,13 @@
 """``sitl_plant.cache_load``: the plant's cached kernels load without numba's registry refresh,
 and fly the same flight as with it (the reference: numba's own ``load_overload``, i.e.
 ``install`` not called); a jitted function compiled afterwards still compiles and runs.  Each
-run is a fresh interpreter: the refresh happens once per process."""
+run is a fresh interpreter: the refresh happens once per process, and runs the JIT kernels
+(``FNN_GCS_NATIVE=0``: a built ``sitl_plant._native`` would load no numba cache at all)."""
 
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import textwrap
@@ -24,7 +26,8 @@ FLIGHT = """
 
 def _run(code: str) -> str:
     done = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True,
-                          text=True, check=False, timeout=600)
+                          text=True, check=False, timeout=600,
+                          env={**os.environ, "FNN_GCS_NATIVE": "0"})
     assert done.returncode == 0, done.stderr[-2000:]
     return done.stdout.strip().splitlines()[-1]
 

@@ -3,11 +3,20 @@
 from __future__ import annotations
 
 import json
+from enum import Enum
 
 import typer
 
 app = typer.Typer(help="Benchmarks; figures are recorded in docs/BENCHMARKS.md.",
                   no_args_is_help=True, rich_markup_mode=None)
+
+
+class BenchKernels(str, Enum):
+    """``gcs bench fly --kernels``: which plant kernels the children run (gcs.bench.fly)."""
+
+    AS_BUILT = "as-built"
+    JIT = "jit"
+    BOTH = "both"
 
 
 def _emit(result: dict, as_json: bool) -> None:
@@ -87,11 +96,15 @@ def vehicle(
 def fly(
     mission: str = typer.Option("thesis-no-wind", "--mission"),
     repeats: int = typer.Option(5, "--repeats", min=1),
+    kernels: BenchKernels = typer.Option(BenchKernels.AS_BUILT, "--kernels",
+                                         help="the plant kernels of the children: as built "
+                                              "(ahead of time when built), numba's jit, or both "
+                                              "side by side"),
     as_json: bool = typer.Option(False, "--json"),
 ) -> None:
     """``gcs fly MISSION --lockstep`` as a process, zenoh on and off: realtime factor and a
     stopwatch; ``gcs --help``'s start-up time."""
     from gcs.bench.fly import bench_fly
 
-    _emit(bench_fly(mission, repeats), as_json)
+    _emit(bench_fly(mission, repeats, kernels.value), as_json)
 

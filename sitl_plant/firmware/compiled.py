@@ -20,7 +20,8 @@ import numpy as np
 from core.estimate import StateEstimate
 from core.rotations import quat_to_euler_scalar, quat_to_matrix_normalised
 from core.vehicle import VehicleParams
-from sitl_plant import tick_kernel as tk
+from sitl_plant import native
+from sitl_plant import tick_layout as tk
 from sitl_plant.firmware.estimation import EstimatorConfig
 from sitl_plant.firmware.guard import Envelope
 from sitl_plant.firmware.sensing import SENSOR_STREAMS
@@ -172,6 +173,7 @@ class CompiledSensing:
         self._estimator_config = estimator
         self.estimator = CompiledEstimator(estimator, params.gravity_mps2, self.S)
         self.battery = _Battery(self, battery, params, rngs["battery"])
+        self._kernel = native.after_physics_kernel()  # ahead of time, or numba's JIT
         self.load_params()
         s = self.S
         s[tk.PREV_VEL:tk.PREV_VEL + 3] = initial_velocity_ned_mps
@@ -233,7 +235,7 @@ class CompiledSensing:
     def run(self, x: np.ndarray, volts: np.ndarray, t_s: float, mode: int) -> tuple[int, Truth]:
         """One kernel call: (guard code, the truth at ``t_s``; None after a fault)."""
         T = np.empty(tk.T_SIZE)
-        code = tk.after_physics(x, volts, t_s, self.S, self.P, self.NB, T, mode)
+        code = self._kernel(x, volts, t_s, self.S, self.P, self.NB, T, mode)
         if code & tk.REFILL:
             self.refill()
             code &= ~tk.REFILL
