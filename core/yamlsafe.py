@@ -19,6 +19,7 @@ so a validation error found later can still name the line.
 
 from __future__ import annotations
 
+import copy
 import math
 from pathlib import Path
 from typing import Any
@@ -31,6 +32,10 @@ from core.errors import BadInput
 MAX_DEPTH = 32
 #: the largest config file read (the largest shipped YAML is ~3 kB)
 MAX_BYTES = 1 << 20
+#: documents parsed already, by (text, allow_nonfinite): a flight reads its PID gains and its
+#: vehicle twice (~15 ms of pure-Python parsing each time); a hit returns deep copies
+_PARSED: dict[tuple[str, bool], tuple[Any, dict[tuple, int]]] = {}
+_PARSED_MAX = 64
 #: integers a config may hold: signed 64-bit
 MAX_ABS_INT = 2**63 - 1
 
@@ -144,6 +149,9 @@ def parse_yaml(text: str | bytes, source: str = "<yaml>", *,
     elif len(text) > MAX_BYTES:
         raise YamlError(source, None, f"file is larger than {MAX_BYTES} bytes")
     text = text.removeprefix("\ufeff")
+    hit = _PARSED.get((text, allow_nonfinite))
+    if hit is not None:  # a valid document seen before: the same result (source only names errors)
+        return copy.deepcopy(hit[0]), dict(hit[1])
     loader = None
     try:
         loader = _StrictLoader(text)
@@ -170,6 +178,9 @@ def parse_yaml(text: str | bytes, source: str = "<yaml>", *,
             loader.dispose()
     lines: dict[tuple, int] = {}
     _walk(node, data, (), lines, source, allow_nonfinite)
+    if len(_PARSED) >= _PARSED_MAX:
+        _PARSED.pop(next(iter(_PARSED)))
+    _PARSED[(text, allow_nonfinite)] = (copy.deepcopy(data), dict(lines))
     return data, lines
 
 

@@ -47,7 +47,6 @@ import struct
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
-from pymavlink.dialects.v20 import ardupilotmega as _ardupilotmega
 from pymavlink.dialects.v20 import common as _common
 
 # Types ---------------------------------------------------------------------------------------
@@ -132,16 +131,23 @@ MAV_SEVERITY_CRITICAL = _common.MAV_SEVERITY_CRITICAL
 ARDUPILOT_MESSAGES = {193: "EKF_STATUS_REPORT"}
 
 
+def _ardupilotmega():
+    """pymavlink's ardupilotmega dialect, imported on first use (~30 ms, for one message)."""
+    from pymavlink.dialects.v20 import ardupilotmega
+
+    return ardupilotmega
+
+
 def message_class(name_or_id: str | int):
     """The pymavlink class of a message by name (``"HEARTBEAT"``) or id, or None."""
     if isinstance(name_or_id, int):
         cls = _common.mavlink_map.get(name_or_id)
         if cls is None and name_or_id in ARDUPILOT_MESSAGES:
-            cls = _ardupilotmega.mavlink_map.get(name_or_id)
+            cls = _ardupilotmega().mavlink_map.get(name_or_id)
         return cls
     cls = getattr(_common, f"MAVLink_{name_or_id.lower()}_message", None)
     if cls is None and name_or_id in ARDUPILOT_MESSAGES.values():
-        cls = getattr(_ardupilotmega, f"MAVLink_{name_or_id.lower()}_message", None)
+        cls = getattr(_ardupilotmega(), f"MAVLink_{name_or_id.lower()}_message", None)
     return cls
 
 

@@ -92,3 +92,19 @@ def test_that_any_bytes_read_or_are_refused(raw):
         parse_yaml(raw, "b.yaml")
     except YamlError as exc:
         assert "\n" not in str(exc)
+
+
+def test_that_a_document_parsed_again_reads_as_a_fresh_parse_and_is_its_own_copy():
+    from core import yamlsafe
+
+    text = "a: 1\nb:\n  - x: [1.5, 2]\n  - y: {z: true}\nc: .inf\n"
+    yamlsafe._PARSED.clear()
+    first, lines = yamlsafe.parse_yaml(text, "one.yaml", allow_nonfinite=True)
+    first["b"][0]["x"].append(99)  # the caller's copy, not the cache's
+    lines[("a",)] = 42
+    again, lines_again = yamlsafe.parse_yaml(text, "two.yaml", allow_nonfinite=True)
+    yamlsafe._PARSED.clear()
+    fresh, lines_fresh = yamlsafe.parse_yaml(text, "three.yaml", allow_nonfinite=True)
+    assert again == fresh == yaml.safe_load(text) and lines_again == lines_fresh
+    with pytest.raises(YamlError, match="two.yaml"):  # not allowed here: refused, naming it
+        yamlsafe.parse_yaml(text, "two.yaml")
