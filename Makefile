@@ -9,11 +9,13 @@ CORE := $(VENV)/.installed-core
 DEV := $(VENV)/.installed-dev
 BENCH := $(VENV)/.installed-bench
 SYSDEPS := $(VENV)/.installed-sysdeps
-# the plant kernels compiled ahead of time (sitl_plant/native.py): rebuilt when their sources
-# change; a flight without it (or with a stale one) runs numba's JIT kernels instead
-NATIVE := sitl_plant/_native.key
-NATIVE_SOURCES := $(addprefix sitl_plant/,kernels.py kernel_layout.py tick_kernel.py \
-  tick_layout.py native_build.py)
+# the plant's and the controller's kernels compiled ahead of time (core/aot.py): rebuilt when
+# their sources change; a flight without them (or with stale ones) runs numba's JIT kernels
+NATIVE := sitl_plant/_native.key fnn/_native.key
+PLANT_NATIVE_SOURCES := core/aot.py $(addprefix sitl_plant/,kernels.py kernel_layout.py \
+  tick_kernel.py tick_layout.py native_build.py)
+FNN_NATIVE_SOURCES := core/aot.py core/rotations.py $(addprefix fnn/,kernels.py \
+  kernel_layout.py native_build.py)
 # Debian packages the tests drive (tests/test_viz.py: headless Chromium for the Rerun web viewer,
 # ffmpeg for the MP4 replay, Xvfb for the replay window); root installs them, others via sudo
 SYSTEM_PACKAGES := chromium ffmpeg xvfb x11-utils
@@ -54,9 +56,12 @@ $(BENCH): pyproject.toml | $(PY)
 	$(COMPILE)
 	touch $@ $(CORE)
 
-# ~1 min: numba compiles the kernels (its JIT cache warms too) and links them into a C extension
-$(NATIVE): $(NATIVE_SOURCES) | $(CORE)
+# ~1 min: numba compiles the kernels and links them into C extensions
+sitl_plant/_native.key: $(PLANT_NATIVE_SOURCES) | $(CORE)
 	$(PY) -m sitl_plant.native_build
+
+fnn/_native.key: $(FNN_NATIVE_SOURCES) | $(CORE)
+	$(PY) -m fnn.native_build
 
 native: $(NATIVE)
 
@@ -83,4 +88,4 @@ bench: $(BENCH) $(NATIVE)
 	$(VENV)/bin/gcs bench swarm --json
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache build *.egg-info sitl_plant/_native.*
+	rm -rf $(VENV) runs .pytest_cache build *.egg-info sitl_plant/_native.* fnn/_native.*

@@ -23,7 +23,7 @@ Three variants
   controller paths, where a numpy call on a 4-vector costs more than the arithmetic.
 * **compiled** (``_nb``): the scalar functions compiled with numba (``cache=True``, no
   fastmath: the same IEEE operations in the same order) for ``@njit`` kernels such as
-  ``fnn.hierarchy._fused_step``.
+  ``fnn.kernels._fused_step``.
 
 The formulas are written once, in the scalar functions, where the compiled variants need them,
 and the numpy ones follow the same operation order: arithmetic-only functions (the attitude

@@ -27,58 +27,13 @@ makes the command jump: it changes how fast the integral builds up, not what has
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
-from core import compile_notice
+from fnn import native
 from fnn.fuzzy_infer import FuzzyAdjuster
 from fnn.loops import LOOPS
-
-compile_notice.kernels_imported()  # a first run's compile says so (core/compile_notice.py)
-
-
-@njit(cache=True)
-def _mu(x, t, j):  # pragma: no cover - compiled
-    """Term ``j`` of a packed term set ``t`` (rows: centre, -1/(2 s^2), slope, is-Gaussian)."""
-    d = x - t[0, j]
-    if t[3, j] > 0.5:
-        return math.exp(d * d * t[1, j])
-    return min(max(1.0 + t[2, j] * d, 0.0), 1.0)
-
-
-@njit(cache=True)
-def update_kernel(dt, e, e_dot, k, te, td, singletons, mask, weights,
-                   last_adjustment):  # pragma: no cover - compiled
-    """Compiled ``FuzzyAdaptation.update``: ``FuzzyAdjuster.sugeno`` (product t-norm, rule
-    r = j * 7 + i for e_dot term j, e term i) and the update law, loop by loop.  ``k``: error
-    gain, e universe lo/hi, e_dot universe lo/hi, rest adjustment, gamma, leak, w_min, w_max."""
-    gain, lo_e, hi_e, lo_d, hi_d, a0, gamma, leak, w_min, w_max = (
-        k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8], k[9])
-    n_t = te.shape[1]
-    mu_e = np.empty(n_t)
-    mu_d = np.empty(n_t)
-    for n in range(e.shape[0]):
-        x = min(max(min(max(gain * e[n], -1.0), 1.0), lo_e), hi_e)
-        y = min(max(min(max(gain * e_dot[n], -3.0), 3.0), lo_d), hi_d)
-        for j in range(n_t):
-            mu_e[j] = _mu(x, te, j)
-            mu_d[j] = _mu(y, td, j)
-        num = 0.0
-        den = 0.0
-        for j in range(n_t):
-            for i in range(n_t):
-                w = mu_d[j] * mu_e[i]
-                num += w * singletons[j * n_t + i]
-                den += w
-        a = max(num / den - a0, 0.0) / (1.0 - a0)
-        last_adjustment[n] = a
-        w_n = weights[n]
-        if mask[n]:
-            w_n = w_n + dt * (gamma * a * (w_max - w_n) - leak * (w_n - 1.0))
-        weights[n] = min(max(w_n, w_min), w_max)
 
 
 @dataclass(frozen=True)
@@ -151,15 +106,17 @@ class FuzzyAdaptation:
         n = len(e)
         w = self.weights[:n].copy()
         adj = np.empty(n)
-        update_kernel(float(dt_s), e, np.ascontiguousarray(e_dot_norm, dtype=np.float64),
-                      self._k, self._te, self._td, self._singletons, self.mask, w, adj)
+        native.jit().update_kernel(float(dt_s), e,
+                                   np.ascontiguousarray(e_dot_norm, dtype=np.float64),
+                                   self._k, self._te, self._td, self._singletons, self.mask, w,
+                                   adj)
         self.weights[:n] = w
         self.last_adjustment[:n] = adj
         return self.weights
 
     def kernel_args(self) -> tuple:
         """The arguments of :func:`update_kernel` after ``(dt, e, e_dot)``, for compiled
-        callers (``fnn.hierarchy._fused_step``): constants, term sets, singletons, mask, then
+        callers (``fnn.kernels._fused_step``): constants, term sets, singletons, mask, then
         the weights and last adjustments, which the kernel updates in place."""
         return (self._k, self._te, self._td, self._singletons, self.mask, self.weights,
                 self.last_adjustment)

@@ -4,11 +4,12 @@
 that calls them imports numba (~0.25 s), loads their machine code from numba's cache (or
 compiles it, a first run) and pays numba's argument typing at every call.
 ``python -m sitl_plant.native_build`` (run by ``make``) compiles the same functions ahead of
-time into ``sitl_plant._native`` with the hash of their sources beside it.  The functions here
-run that module when it is there and its hash is the one of the sources as they are now, and
-the JIT kernels otherwise -- a source tree edited since its build, a wheel install (the wheel
-carries no compiled module), or ``FNN_GCS_NATIVE=0`` in the environment.  Both paths are the
-same arithmetic (``tests/test_native.py``: bit for bit, kernel by kernel and over flights).
+time into ``sitl_plant._native`` with the hash of their sources beside it (``core.aot``).  The
+functions here run that module when it is there and its hash is the one of the sources as they
+are now, and the JIT kernels otherwise -- a source tree edited since its build, a wheel install
+(the wheel carries no compiled module), or ``FNN_GCS_NATIVE=0`` in the environment.  Both
+paths are the same arithmetic (``tests/test_native.py``: bit for bit, kernel by kernel and over
+flights).
 
 Only the calls a flight makes on one thread go ahead of time: a batch of ``SERIAL_BELOW`` or
 more vehicles runs the JIT's parallel kernels (``sitl_plant.kernels.step_batch``).
@@ -16,69 +17,29 @@ more vehicles runs the JIT's parallel kernels (``sitl_plant.kernels.step_batch``
 
 from __future__ import annotations
 
-import hashlib
-import importlib
-import logging
-import os
 from pathlib import Path
 from types import ModuleType
 
+from core.aot import ENV, AotModule
 from sitl_plant.kernel_layout import SERIAL_BELOW
 
-log = logging.getLogger(__name__)
-
-#: the compiled module's name (``sitl_plant._native``) and the file holding its sources' hash
-MODULE = "_native"
-KEY_FILE = "_native.key"
-#: ``FNN_GCS_NATIVE=0`` makes a process use the JIT kernels even where the module is built
-ENV = "FNN_GCS_NATIVE"
-#: the files whose text the compiled module is made of (this package's), hashed into its key
-SOURCES = ("kernels.py", "kernel_layout.py", "tick_kernel.py", "tick_layout.py",
-           "native_build.py")
+__all__ = ["AOT", "ENV", "after_physics_kernel", "aot", "step_batch", "step_n", "using_aot"]
 
 _HERE = Path(__file__).parent
-_aot: ModuleType | None = None
+#: the module, made of these sources (this package's kernels, their layouts and the build)
+AOT = AotModule("sitl_plant", _HERE, "_native", [_HERE / n for n in (
+    "kernels.py", "kernel_layout.py", "tick_kernel.py", "tick_layout.py", "native_build.py")])
 _jit_kernels: ModuleType | None = None
 _jit_tick: ModuleType | None = None
-_chosen = False
-
-
-def source_key() -> str:
-    """sha256 over the kernel sources, in ``SOURCES`` order (what ``_native.key`` holds)."""
-    h = hashlib.sha256()
-    for name in SOURCES:
-        h.update(name.encode() + b"\0" + (_HERE / name).read_bytes() + b"\0")
-    return h.hexdigest()
-
-
-def _load_aot() -> ModuleType | None:
-    if os.environ.get(ENV, "").strip() == "0":
-        return None
-    try:
-        built_key = (_HERE / KEY_FILE).read_text().strip()
-    except OSError:
-        return None  # not built: the JIT kernels
-    if built_key != source_key():
-        log.info("sitl_plant/%s was built from other kernel sources: numba's JIT kernels run "
-                 "(python -m sitl_plant.native_build rebuilds it)", MODULE)
-        return None
-    try:
-        return importlib.import_module(f"sitl_plant.{MODULE}")
-    except ImportError as exc:  # another platform's or interpreter's build
-        log.info("sitl_plant.%s does not load here (%s): numba's JIT kernels run", MODULE, exc)
-        return None
 
 
 def aot() -> ModuleType | None:
     """The ahead-of-time module, or None when this process runs the JIT kernels."""
-    global _aot, _chosen
-    if not _chosen:
-        _aot, _chosen = _load_aot(), True
-    return _aot
+    return AOT.load()
 
 
 def using_aot() -> bool:
-    return aot() is not None
+    return AOT.load() is not None
 
 
 def _kernels() -> ModuleType:

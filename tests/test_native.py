@@ -38,8 +38,8 @@ def aot():
 
 
 def test_that_the_built_key_is_the_hash_of_the_sources(aot):
-    key = (Path(native.__file__).parent / native.KEY_FILE).read_text().strip()
-    assert key == native.source_key()
+    key = native.AOT.key_path.read_text().strip()
+    assert key == native.AOT.source_key()
     assert len(key) == 64
 
 
@@ -113,17 +113,19 @@ def test_that_the_compiled_tick_equals_the_jits_bit_for_bit_over_a_flight(aot):
 
 
 def test_that_the_jit_runs_without_the_module_or_with_another_sources_key(monkeypatch, aot):
-    monkeypatch.setattr(native, "_chosen", False)
-    monkeypatch.setattr(native, "source_key", lambda: "0" * 64)
-    assert native._load_aot() is None  # built from other sources: not run
+    monkeypatch.setattr(native.AOT, "source_key", lambda: "0" * 64)
+    assert native.AOT._load() is None  # built from other sources: not run
     monkeypatch.undo()
     monkeypatch.setenv(native.ENV, "0")
-    assert native._load_aot() is None
+    assert native.AOT._load() is None
     monkeypatch.delenv(native.ENV)
-    assert native._load_aot() is aot
+    assert native.AOT._load() is aot
 
 
-def _fly(env_extra: dict, out: Path) -> tuple[dict, list[str]]:
+def _fly(env_extra: dict, out: Path, *args: str,
+         mission: str = "thesis-no-wind") -> tuple[dict, list[str]]:
+    """A ``gcs fly MISSION --lockstep`` process: its metrics and the numba / llvmlite modules
+    it imported."""
     code = ("import json, sys\n"
             "from gcs.cli import main\n"
             "rc = main(sys.argv[1:])\n"
@@ -133,8 +135,8 @@ def _fly(env_extra: dict, out: Path) -> tuple[dict, list[str]]:
     env = {**os.environ, **env_extra}
     env.pop("NUMBA_DISABLE_JIT", None)
     proc = subprocess.run(
-        [sys.executable, "-c", code, "fly", "thesis-no-wind", "--lockstep", "--json", "--quiet",
-         "--no-zenoh", "--plots", "none", "--no-replay", "--out", str(out)],
+        [sys.executable, "-c", code, "fly", mission, "--lockstep", "--json", "--quiet",
+         "--no-zenoh", "--plots", "none", "--no-replay", "--out", str(out), *args],
         cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     return json.loads(proc.stdout), json.loads(proc.stderr.strip().splitlines()[-1])
@@ -145,6 +147,7 @@ def test_that_a_flight_process_runs_the_module_without_numba_and_flies_as_the_ji
     assert loaded == []  # neither numba nor llvmlite imported
     jit_metrics, jit_loaded = _fly({native.ENV: "0"}, tmp_path / "jit")
     assert "numba" in jit_loaded
+    assert native.AOT.built_key() == native.AOT.source_key()  # nothing rebuilt it meanwhile
     wall = {"wall_time_s", "realtime_factor"}
     assert {k: v for k, v in metrics.items() if k not in wall} == \
         {k: v for k, v in jit_metrics.items() if k not in wall}

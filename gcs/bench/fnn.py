@@ -7,7 +7,7 @@ keeps its default result cache (``cache=True``), which returns stored results fo
 inputs -- cycling through a few points would time cache hits, not inference.
 
 ``"hierarchy"``: one 50 Hz step of the whole fuzzy-neural controller (``bench_hierarchy``; the
-compiled whole-step path, ``fnn.hierarchy._fused_step``), the same steps on its Python reference
+compiled whole-step path, ``fnn.kernels._fused_step``), the same steps on its Python reference
 path (``python_reference``), and its seven networks alone (``networks_only``, three batched
 compiled calls).
 """
