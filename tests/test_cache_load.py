@@ -12,6 +12,8 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 FLIGHT = """
     import json, sys
     {setup}
@@ -30,6 +32,13 @@ def _run(code: str) -> str:
                           env={**os.environ, "FNN_GCS_NATIVE": "0"})
     assert done.returncode == 0, done.stderr[-2000:]
     return done.stdout.strip().splitlines()[-1]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _warm_cache():
+    """The kernels in numba's cache first: these tests are about loading them.  (A checkout
+    built with ``make`` flies on ``sitl_plant._native`` and leaves numba's cache cold.)"""
+    _run(FLIGHT.format(setup=""))
 
 
 def test_that_a_flight_on_cache_loaded_kernels_matches_numbas_own_load():
