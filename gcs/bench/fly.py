@@ -37,10 +37,12 @@ def _gcs(*args: str) -> list[str]:
     return [sys.executable, "-c", "import sys; from gcs.cli import main; sys.exit(main())", *args]
 
 
-def time_fly(mission: str, zenoh: bool, out_dir: Path, jit: bool = False) -> dict:
+def time_fly(mission: str, zenoh: bool, out_dir: Path, jit: bool = False,
+             controller: str = "pid") -> dict:
     """One ``gcs fly`` child: its realtime factor and the stopwatch factor (``jit``: numba's
     JIT kernels even where the ahead-of-time module is built)."""
-    cmd = _gcs("fly", mission, "--lockstep", "--json", "--quiet", "--out", str(out_dir),
+    cmd = _gcs("fly", mission, "--controller", controller, "--lockstep", "--json", "--quiet",
+               "--out", str(out_dir),
                "--no-replay", "--plots", "none",
                *(("--zenoh-listen", "tcp/127.0.0.1:0") if zenoh else ("--no-zenoh",)))
     t0 = time.perf_counter()
@@ -63,13 +65,16 @@ def time_help() -> float:
 KERNELS = ("as-built", "jit", "both")
 
 
-def bench_fly(mission: str = "thesis-no-wind", repeats: int = 5, kernels: str = "as-built") -> dict:
+def bench_fly(mission: str = "thesis-no-wind", repeats: int = 5, kernels: str = "as-built",
+              controller: str = "pid") -> dict:
     """Medians over ``repeats`` alternating runs with and without zenoh (see the docstring)."""
     if kernels not in KERNELS:
         raise ValueError(f"kernels must be one of {', '.join(KERNELS)}, got {kernels!r}")
+    from fnn import native as fnn_native
     from sitl_plant import native
 
-    built = native.using_aot()
+    uses_fnn = controller in ("fnn", "fnn-static")  # the controllers of fnn.native's step
+    built = native.using_aot() and (not uses_fnn or fnn_native.using_aot())
     configs = [("zenoh", True, kernels == "jit"), ("no_zenoh", False, kernels == "jit")]
     if kernels == "both":
         configs += [("zenoh_jit", True, True), ("no_zenoh_jit", False, True)]
@@ -78,9 +83,10 @@ def bench_fly(mission: str = "thesis-no-wind", repeats: int = 5, kernels: str = 
     with tempfile.TemporaryDirectory(prefix="bench-fly-") as tmp:
         for k in range(repeats):
             for name, zenoh, jit in configs:
-                runs[name].append(time_fly(mission, zenoh, Path(tmp) / f"{name}-{k}", jit))
+                runs[name].append(time_fly(mission, zenoh, Path(tmp) / f"{name}-{k}", jit,
+                                           controller))
     helps = [time_help() for _ in range(repeats)]
-    out: dict = {"mission": mission, "repeats": repeats,
+    out: dict = {"mission": mission, "controller": controller, "repeats": repeats,
                  "kernels_run": ("ahead-of-time" if built and kernels != "jit" else "jit")}
     if kernels == "both":
         out["kernels_run"] = "ahead-of-time and jit" if built else "jit (twice: not built)"

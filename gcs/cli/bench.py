@@ -7,6 +7,8 @@ from enum import Enum
 
 import typer
 
+from core.modes import ControllerName
+
 app = typer.Typer(help="Benchmarks; figures are recorded in docs/BENCHMARKS.md.",
                   no_args_is_help=True, rich_markup_mode=None)
 
@@ -100,11 +102,13 @@ def fly(
                                          help="the plant kernels of the children: as built "
                                               "(ahead of time when built), numba's jit, or both "
                                               "side by side"),
+    controller: ControllerName = typer.Option(ControllerName.PID, "--controller",
+                                              help="the ground controller the children fly"),
     as_json: bool = typer.Option(False, "--json"),
 ) -> None:
     """``gcs fly MISSION --lockstep`` as a process, zenoh on and off: realtime factor and a
     stopwatch; ``gcs --help``'s start-up time."""
     from gcs.bench.fly import bench_fly
 
-    _emit(bench_fly(mission, repeats, kernels.value), as_json)
+    _emit(bench_fly(mission, repeats, kernels.value, str(controller)), as_json)
 
