@@ -2,7 +2,7 @@
 
 A ``Fleet`` holds N ``sitl_plant.vehicle.Vehicle`` firmwares of one model and one physics /
 on-board rate.  Each tick runs every vehicle's ``before_physics()`` (supervision, on-board
-controller -> motor volts, wind), then ONE ``sitl_plant.kernels.step_batch`` call over the
+controller -> motor volts, wind), then ONE ``sitl_plant.native.step_batch`` call over the
 stacked states (N rows), then every vehicle's ``after_physics()`` (truth, sensors, telemetry).
 ``step_batch`` and the single-vehicle ``step_n`` share the same RK4 step, so a vehicle in a
 fleet evolves exactly as it would alone (``tests/test_fleet.py`` checks that bit for bit).
@@ -58,12 +58,13 @@ class Fleet:
         #: the volts arrays copied into ``_u`` (the same array again: the row already holds it)
         self._volts: list[np.ndarray | None] = [None] * n
         self._ticks = 0
-        # the batch kernel's first call loads its machine code from numba's cache (and the
-        # numba modules that code refers to, ~0.07 s): made here, with the set-up, on copies
-        # of the batch and no step, rather than at the flight's first tick (the same types,
-        # so the same overload; nothing of the fleet is touched)
+        # on numba's JIT the batch kernel's first call loads its machine code from the cache
+        # (and the numba modules that code refers to, ~0.07 s): made here, with the set-up, on
+        # copies of the batch and no step, rather than at the flight's first tick (the same
+        # types, so the same overload; nothing of the fleet is touched); ahead of time
+        # (sitl_plant.native) the call costs nothing
         native.step_batch(self._x.copy(), self._u.copy(), self._w.copy(), self._p.copy(),
-                           self.physics_dt_s, 0, self._is_full)
+                          self.physics_dt_s, 0, self._is_full)
 
     def __len__(self) -> int:
         return len(self.vehicles)
