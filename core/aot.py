@@ -49,6 +49,7 @@ class AotModule:
         self.sources = tuple(Path(s) for s in sources)
         self._module: ModuleType | None = None
         self._chosen = False
+        self._jit: dict[str, ModuleType] = {}
 
     @property
     def key_path(self) -> Path:
@@ -90,6 +91,14 @@ class AotModule:
         if not self._chosen:
             self._module, self._chosen = self._load(), True
         return self._module
+
+    def jit(self, module: str) -> ModuleType:
+        """The module of numba's JIT kernels ``module`` (imported on first use: numba, and a
+        compile on a first run), for what runs without the ahead-of-time module."""
+        m = self._jit.get(module)
+        if m is None:
+            m = self._jit[module] = importlib.import_module(module)
+        return m
 
     def reset(self) -> None:
         """Decide again at the next :meth:`load` (tests)."""

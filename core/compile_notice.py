@@ -42,11 +42,6 @@ def kernels_imported() -> None:
         _register()
 
 
-def installed():
-    """The registered listener (``core.compile_listener.CompileNotice``), or None."""
-    return _installed
-
-
 def _register() -> None:
     global _installed
     if _installed is None:

@@ -23,17 +23,11 @@ _HERE = Path(__file__).parent
 AOT = AotModule("fnn", _HERE, "_native", [
     _HERE / "kernels.py", _HERE / "kernel_layout.py", _HERE / "native_build.py",
     _HERE.parent / "core" / "rotations.py"])
-_jit: ModuleType | None = None
 
 
 def jit() -> ModuleType:
     """``fnn.kernels`` (imports numba; compiles on a first run)."""
-    global _jit
-    if _jit is None:
-        from fnn import kernels
-
-        _jit = kernels
-    return _jit
+    return AOT.jit("fnn.kernels")
 
 
 def using_aot() -> bool:

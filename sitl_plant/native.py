@@ -18,69 +18,44 @@ more vehicles runs the JIT's parallel kernels (``sitl_plant.kernels.step_batch``
 from __future__ import annotations
 
 from pathlib import Path
-from types import ModuleType
 
 from core.aot import ENV, AotModule
 from sitl_plant.kernel_layout import SERIAL_BELOW
 
-__all__ = ["AOT", "ENV", "after_physics_kernel", "aot", "step_batch", "step_n", "using_aot"]
+__all__ = ["AOT", "ENV", "after_physics_kernel", "step_batch", "step_n", "using_aot"]
 
 _HERE = Path(__file__).parent
 #: the module, made of these sources (this package's kernels, their layouts and the build)
 AOT = AotModule("sitl_plant", _HERE, "_native", [_HERE / n for n in (
     "kernels.py", "kernel_layout.py", "tick_kernel.py", "tick_layout.py", "native_build.py")])
-_jit_kernels: ModuleType | None = None
-_jit_tick: ModuleType | None = None
-
-
-def aot() -> ModuleType | None:
-    """The ahead-of-time module, or None when this process runs the JIT kernels."""
-    return AOT.load()
+KERNELS, TICK = "sitl_plant.kernels", "sitl_plant.tick_kernel"  # the JIT kernels' modules
 
 
 def using_aot() -> bool:
     return AOT.load() is not None
 
 
-def _kernels() -> ModuleType:
-    global _jit_kernels
-    if _jit_kernels is None:
-        from sitl_plant import kernels
-
-        _jit_kernels = kernels
-    return _jit_kernels
-
-
-def _tick() -> ModuleType:
-    global _jit_tick
-    if _jit_tick is None:
-        from sitl_plant import tick_kernel
-
-        _jit_tick = tick_kernel
-    return _jit_tick
-
-
 def step_batch(X, U, W, P, dt, n_steps, is_full) -> None:
     """``sitl_plant.kernels.step_batch``: ``N`` vehicles (rows of C-contiguous float64 ``X``,
     ``U``, ``W``, ``P``) ``n_steps`` RK4 steps in place."""
-    m = aot()
+    m = AOT.load()
     if m is not None and X.shape[0] < SERIAL_BELOW:
         (m.batch_full if is_full else m.batch_thesis)(X, U, W, P, dt, n_steps)
     else:
-        _kernels().step_batch(X, U, W, P, dt, n_steps, is_full)
+        AOT.jit(KERNELS).step_batch(X, U, W, P, dt, n_steps, is_full)
 
 
 def step_n(x, u, wind, P, dt, n_steps, is_full) -> None:
     """``sitl_plant.kernels.step_n``: one vehicle's state ``n_steps`` RK4 steps in place."""
-    m = aot()
+    m = AOT.load()
     if m is not None:
         m.step_n(x, u, wind, P, dt, n_steps, bool(is_full))
     else:
-        _kernels().step_n(x, u, wind, P, dt, n_steps, is_full)
+        AOT.jit(KERNELS).step_n(x, u, wind, P, dt, n_steps, is_full)
 
 
 def after_physics_kernel():
     """``sitl_plant.tick_kernel.after_physics`` as this process runs it (a callable with the
     kernel's arguments: ``x, volts, t, S, P, NB, T, mode`` -> code)."""
-    m = aot()
-    return m.after_physics if m is not None else _tick().after_physics
+    m = AOT.load()
+    return m.after_physics if m is not None else AOT.jit(TICK).after_physics

@@ -30,7 +30,7 @@ NAN = float("nan")
 
 @pytest.fixture(scope="module")
 def aot():
-    module = native.aot()
+    module = native.AOT.load()
     if module is None:
         pytest.fail("sitl_plant._native is not built from these sources: run `make native` "
                     "(python -m sitl_plant.native_build)")
