@@ -146,12 +146,19 @@ def build_main(aot: AotModule, exports: dict, argv: list[str] | None = None) -> 
     import sys
     import time
 
-    parser = argparse.ArgumentParser(prog=f"python -m {aot.package}.native_build",
-                                     description=f"compile {aot.package}'s kernels ahead of "
-                                                 f"time into {aot.package}/{aot.name}")
+    prog = f"python -m {aot.package}.native_build"
+
+    class _OneLine(argparse.ArgumentParser):
+        def error(self, message: str):  # a bad argument: one line, exit 2
+            self.exit(2, f"{prog}: error: {message}\n")
+
+    parser = _OneLine(prog=prog, description=f"compile {aot.package}'s kernels ahead of "
+                                             f"time into {aot.package}/{aot.name}")
     parser.add_argument("--out-dir", type=Path, default=None,
                         help=f"where to write the module (default: the {aot.package} package)")
     args = parser.parse_args(argv)
+    if args.out_dir is not None and not args.out_dir.is_dir():
+        parser.error(f"--out-dir {args.out_dir}: no such directory")
     t0 = time.perf_counter()  # wall time of a build, not a simulation clock
     try:
         path = aot.build(exports, args.out_dir)

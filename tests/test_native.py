@@ -153,3 +153,17 @@ def test_that_a_flight_process_runs_the_module_without_numba_and_flies_as_the_ji
         {k: v for k, v in jit_metrics.items() if k not in wall}
     assert (tmp_path / "aot" / "timeseries.csv").read_bytes() == \
         (tmp_path / "jit" / "timeseries.csv").read_bytes()
+
+
+@pytest.mark.parametrize(("argv", "why"), [(["--bogus"], "unrecognized arguments: --bogus"),
+                                           (["--out-dir", "/no/dir"], "no such directory")])
+def test_that_a_bad_build_argument_is_one_line_and_exit_2(capsys, argv, why):
+    from sitl_plant import native_build
+
+    key = native.AOT.built_key()
+    with pytest.raises(SystemExit) as exc:
+        native_build.main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and why in err[0] and err[0].startswith("python -m sitl_plant")
+    assert native.AOT.built_key() == key  # nothing built, nothing removed
