@@ -45,8 +45,11 @@ def test_that_bad_link_arguments_exit_2_naming_them(capsys, args, what):
 
 
 
-def recv_frames(sock: socket.socket, n: int, timeout_s: float) -> list[tuple[float, bytes, tuple]]:
-    clock = RealTimeClock()
+def recv_frames(sock: socket.socket, n: int, timeout_s: float,
+                clock: RealTimeClock | None = None) -> list[tuple[float, bytes, tuple]]:
+    """Up to ``n`` datagrams, each with its arrival time on ``clock`` (pass the clock the
+    caller's send times come from: two ``RealTimeClock``s have different zeros)."""
+    clock = clock if clock is not None else RealTimeClock()
     got = []
     while len(got) < n:
         ready, _, _ = select.select([sock], [], [], timeout_s)
@@ -86,7 +89,7 @@ def test_that_the_relay_carries_frames_both_ways_and_prints_counters_on_sigterm(
         sent_at = clock.now()
         for f in down:
             vehicle_sock.sendto(f, ("127.0.0.1", vehicle_port))
-        got = recv_frames(gcs_sock, len(down), 3.0)
+        got = recv_frames(gcs_sock, len(down), 3.0, clock)
         assert [f for _, f, _ in got] == down
         # latency_ms 5 + 59 B of air at 250 kbps: the first frame cannot arrive sooner
         assert got[0][0] - sent_at >= 0.005 + 59 * 8 / 250e3
